@@ -1,0 +1,20 @@
+# exogait: the API and the live view in one image.
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1
+
+RUN useradd --create-home --uid 10001 exogait
+WORKDIR /app
+
+COPY pyproject.toml README.md ./
+COPY exogait ./exogait
+RUN pip install --no-cache-dir .
+
+USER 10001
+WORKDIR /home/exogait
+# 8000: REST API; 8080: live view (viser).
+EXPOSE 8000 8080
+CMD ["exogait", "--help"]

@@ -1,0 +1,528 @@
+"""PI^2 (policy improvement with path integrals) for the gait parameters, Sect. 2.2 and Table 1.
+
+Pure numpy, independent of MuJoCo: the caller runs the rollouts and reports per-step costs.
+The parameter vector is theta = [k, t] of eq. (1) in the paper, but everything here works for
+any dimension D.
+
+One update (Table 1, eq. (9)-(13)), with K rollouts of N steps each:
+
+1. Sample theta_k = clip(theta + delta_k, low, high), delta_k ~ N(0, diag(sigma^2)), the
+   elements of delta_k independent. The noise used below is the *effective* one,
+   theta_k - theta, so a sample pushed back onto a clinician limit only counts for the part of
+   its noise that the patient actually walked.
+2. The caller walks each theta_k for N steps and returns per-step costs c[k, i] of shape
+   (K, N). A step not taken because the episode fell is charged by the caller (eq. (7)
+   charges falls by N - m), so the array is always full and always finite.
+3. Eq. (9), as settled in the brief: S(k, i) = sum_{j >= i} c[k, j]
+   + 0.5 theta_k^T R theta_k, the cost-to-go from step i plus a control cost. The printed
+   eq. (9) sums the control cost over all steps and does not depend on i; we use the
+   standard per-step PI^2 form instead.
+4. Eq. (10): P(k, i) = softmax_k of -(S(k, i) - min_k S) / (lambda (max_k S - min_k S)).
+5. Eq. (11): dtheta_i = sum_k P(k, i) delta_k.
+6. Eq. (12): dtheta = sum_{i=1}^{N-1} (N - i) dtheta_i / sum_{i=1}^{N-1} (N - i), with the
+   paper's 1-indexed i (the last step gets no weight). For N = 1 the sum is empty and we fall
+   back to dtheta_1.
+7. Eq. (13): theta <- clip(theta + dtheta, low, high).
+
+Why the min/max normalisation in eq. (10). The printed softmax exp(-S / lambda) depends on the
+absolute scale of the costs: with crutch loads of hundreds of newtons every weight but one
+underflows to 0 (a greedy pick of the single best rollout); with costs near 0 the weights are
+all ~1/K and nothing is learned. Subtracting min_k S and dividing by the range makes P
+invariant to adding a constant to, or rescaling, the costs, so lambda means the same thing on
+every slope and for every patient: the best rollout has exponent 0 and the worst -1/lambda.
+It also keeps exp() in [exp(-1/lambda), 1], so it can never overflow. When all rollouts cost
+the same (max == min, e.g. every rollout fell at the same step and is charged alike), there is
+no information, and P is uniform instead of 0/0 = NaN.
+
+The weights (N - i). theta is constant over an episode, so every dtheta_i is a
+probability-weighted mean of the same K noise vectors delta_k; only the weights P(k, i)
+differ, because S(k, i) only counts the costs from step i on. Eq. (12) is therefore a
+weighted mean of the delta_k with weights sum_i (N - i) P(k, i) / sum_i (N - i): early
+steps, whose cost-to-go covers more of the episode, count more (the brief's remark).
+
+Determinism. All randomness comes from one ``numpy.random.Generator(PCG64(seed))``. The same
+seed gives the same history bit for bit, and :meth:`PI2.state_dict` holds the generator
+state, so a run resumed from a checkpoint continues exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exogait.models.checks import (
+    finite,
+    finite_array,
+    integer_at_least,
+    positive,
+)
+
+STATE_VERSION: int = 1
+"""Version of the :meth:`PI2.state_dict` layout; bumped whenever it changes incompatibly."""
+
+DEFAULT_LAMBDA: float = 0.1
+"""Temperature of eq. (10) on min/max-normalised costs: the best rollout has exponent 0 and
+the worst -1/lambda = -10, i.e. a weight ratio of e^10. This is h = 10 of the PI^2/PI^BB
+literature (Theodorou et al. 2010; Stulp and Sigaud 2012): close enough to greedy to make real
+progress with only K = 5 rollouts, soft enough that the second and third best rollouts still
+average out part of the noise."""
+
+DEFAULT_KT_LOW: tuple[float, float] = (0.5, -0.4)
+"""Default clinician limits for theta = [k, t], low side. They contain every Table 2 start
+(k in [1, 2], t in [-0.2, 0.3]) with a margin; with Z_com of about 90 cm the extremes give
+step lengths from about -0.39 m to +0.53 m, beyond anything a clinician would allow."""
+
+DEFAULT_KT_HIGH: tuple[float, float] = (3.0, 0.5)
+"""Default clinician limits for theta = [k, t], high side (see ``DEFAULT_KT_LOW``)."""
+
+DEFAULT_KT_SIGMA: tuple[float, float] = (0.25, 0.09)
+"""Default exploration for [k, t]: one tenth of the range of each limit, so both parameters
+are explored alike relative to what the clinician allows."""
+
+DEFAULT_KT_SIGMA_DECAY: float = 0.85
+"""Default per-update decay of the exploration for [k, t]: after 20 updates (the paper's
+budget) sigma is 0.85^20 = 4 % of its start, about 0.01 in k and 0.003 in t, which bounds the
+jitter of the final estimate, while the sum of sigma over the updates (6.4 sigma_0, about
+1.6 in k and 0.6 in t) still lets theta travel across the whole Table 2 range."""
+
+
+def _as_tuple(name: str, value: ArrayLike) -> tuple[float, ...]:
+    return tuple(float(x) for x in finite_array(name, value, ndim=1))
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    out = np.array(arr, dtype=float, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class PI2Config:
+    """Settings of a PI^2 run. Arrays are stored as tuples so the config is hashable.
+
+    n_rollouts: K, rollouts per update (>= 2: the softmax of eq. (10) needs a comparison).
+    n_steps: N, steps per rollout (>= 1).
+    lam: temperature lambda > 0 of eq. (10) on min/max-normalised costs
+        (default ``DEFAULT_LAMBDA`` = 0.1). Smaller is greedier.
+    sigma: per-dimension exploration standard deviation (>= 0; 0 freezes that parameter).
+    sigma_decay: sigma is multiplied by this after every update, in (0, 1]; 1 keeps it fixed.
+    control_cost: R of eq. (9), D x D, positive semi-definite. None means zeros: theta = [k, t]
+        is not a control effort around zero, so 0.5 theta^T R theta pulls the gait towards
+        k = t = 0 (a zero step), which is not a clinical preference. A small diagonal R can be
+        set on purpose to break the near-degeneracy of k and t (the brief), knowing it biases
+        the optimum towards the origin.
+    low, high: clinician limits per dimension, low <= high (equal freezes the parameter).
+    seed: seed of the numpy PCG64 generator (>= 0).
+    """
+
+    n_rollouts: int = 5
+    n_steps: int = 6
+    lam: float = DEFAULT_LAMBDA
+    sigma: tuple[float, ...] | np.ndarray
+    sigma_decay: float = 1.0
+    control_cost: tuple[tuple[float, ...], ...] | np.ndarray | None = None
+    low: tuple[float, ...] | np.ndarray
+    high: tuple[float, ...] | np.ndarray
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        integer_at_least("n_rollouts", self.n_rollouts, 2)
+        integer_at_least("n_steps", self.n_steps, 1)
+        integer_at_least("seed", self.seed, 0)
+        positive("lam", self.lam)
+        decay = finite("sigma_decay", self.sigma_decay)
+        if not 0.0 < decay <= 1.0:
+            raise ValueError(f"sigma_decay must be in (0, 1], got {decay}")
+        sigma = _as_tuple("sigma", self.sigma)
+        if min(sigma) < 0.0:
+            raise ValueError(f"sigma must be >= 0, got {sigma}")
+        dim = len(sigma)
+        low = _as_tuple("low", self.low)
+        high = _as_tuple("high", self.high)
+        if len(low) != dim:
+            raise ValueError(f"low must have length {dim} (as sigma), got {len(low)}")
+        if len(high) != dim:
+            raise ValueError(f"high must have length {dim} (as sigma), got {len(high)}")
+        if any(lo > hi for lo, hi in zip(low, high, strict=True)):
+            raise ValueError(f"low must be <= high elementwise, got low={low}, high={high}")
+        if self.control_cost is None:
+            r = np.zeros((dim, dim))
+        else:
+            r = finite_array("control_cost", self.control_cost, ndim=2)
+            if r.shape != (dim, dim):
+                raise ValueError(f"control_cost must have shape ({dim}, {dim}), got {r.shape}")
+            # Only the symmetric part enters theta^T R theta; a negative eigenvalue would
+            # reward ever larger parameters and push every sample onto a limit.
+            eig_min = float(np.linalg.eigvalsh(0.5 * (r + r.T)).min())
+            if eig_min < -1e-12 * max(1.0, float(np.abs(r).max())):
+                raise ValueError(f"control_cost must be positive semi-definite, got {r.tolist()}")
+        object.__setattr__(self, "n_rollouts", int(self.n_rollouts))
+        object.__setattr__(self, "n_steps", int(self.n_steps))
+        object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "lam", float(self.lam))
+        object.__setattr__(self, "sigma_decay", decay)
+        object.__setattr__(self, "sigma", sigma)
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+        object.__setattr__(self, "control_cost", tuple(tuple(float(x) for x in row) for row in r))
+
+    @property
+    def dim(self) -> int:
+        """D, the number of parameters."""
+        return len(self.sigma)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict; ``PI2Config(**d)`` rebuilds an equal config."""
+        return {
+            "n_rollouts": self.n_rollouts,
+            "n_steps": self.n_steps,
+            "lam": self.lam,
+            "sigma": list(self.sigma),
+            "sigma_decay": self.sigma_decay,
+            "control_cost": [list(row) for row in self.control_cost],
+            "low": list(self.low),
+            "high": list(self.high),
+            "seed": self.seed,
+        }
+
+
+def default_kt_config(**overrides: Any) -> PI2Config:
+    """The documented default config for theta = [k, t]: K = 5, N = 6 as in the paper,
+    lambda = ``DEFAULT_LAMBDA``, sigma = ``DEFAULT_KT_SIGMA`` decaying by
+    ``DEFAULT_KT_SIGMA_DECAY``, R = 0, limits ``DEFAULT_KT_LOW``/``DEFAULT_KT_HIGH``.
+    Any field can be overridden by keyword."""
+    kwargs: dict[str, Any] = {
+        "n_rollouts": 5,
+        "n_steps": 6,
+        "lam": DEFAULT_LAMBDA,
+        "sigma": DEFAULT_KT_SIGMA,
+        "sigma_decay": DEFAULT_KT_SIGMA_DECAY,
+        "control_cost": None,
+        "low": DEFAULT_KT_LOW,
+        "high": DEFAULT_KT_HIGH,
+        "seed": 0,
+    }
+    kwargs.update(overrides)
+    return PI2Config(**kwargs)
+
+
+@dataclass(frozen=True, eq=False)
+class PI2Update:
+    """Everything one update saw and did. Arrays are read-only.
+
+    index: 0-based number of the update.
+    theta: mean before the update, (D,).
+    samples: theta_k = clip(theta + delta_k, low, high), (K, D).
+    costs: per-step costs c[k, i] reported by the caller, (K, N).
+    S: path costs of eq. (9), (K, N).
+    P: probabilities of eq. (10), (K, N); each column sums to 1.
+    dtheta: the step of eq. (12), (D,).
+    theta_new: mean after eq. (13), (D,).
+    sigma: exploration used for these samples, (D,).
+    evaluation_cost: cost of the evaluation run with theta_new (Table 1's last line), if any.
+    """
+
+    index: int
+    theta: np.ndarray
+    samples: np.ndarray
+    costs: np.ndarray
+    S: np.ndarray
+    P: np.ndarray
+    dtheta: np.ndarray
+    theta_new: np.ndarray
+    sigma: np.ndarray
+    evaluation_cost: float | None = None
+
+    @property
+    def deltas(self) -> np.ndarray:
+        """Effective noise theta_k - theta after clipping, (K, D)."""
+        return self.samples - self.theta
+
+    @property
+    def rollout_costs(self) -> np.ndarray:
+        """Total cost of each rollout, sum_i c[k, i], (K,)."""
+        return self.costs.sum(axis=1)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable (Python floats round-trip exactly through JSON)."""
+        return {
+            "index": self.index,
+            "theta": self.theta.tolist(),
+            "samples": self.samples.tolist(),
+            "costs": self.costs.tolist(),
+            "S": self.S.tolist(),
+            "P": self.P.tolist(),
+            "dtheta": self.dtheta.tolist(),
+            "theta_new": self.theta_new.tolist(),
+            "sigma": self.sigma.tolist(),
+            "evaluation_cost": self.evaluation_cost,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PI2Update:
+        """Inverse of :meth:`to_dict`."""
+        ev = d["evaluation_cost"]
+        return cls(
+            index=int(d["index"]),
+            theta=_frozen(np.asarray(d["theta"], dtype=float)),
+            samples=_frozen(np.asarray(d["samples"], dtype=float)),
+            costs=_frozen(np.asarray(d["costs"], dtype=float)),
+            S=_frozen(np.asarray(d["S"], dtype=float)),
+            P=_frozen(np.asarray(d["P"], dtype=float)),
+            dtheta=_frozen(np.asarray(d["dtheta"], dtype=float)),
+            theta_new=_frozen(np.asarray(d["theta_new"], dtype=float)),
+            sigma=_frozen(np.asarray(d["sigma"], dtype=float)),
+            evaluation_cost=None if ev is None else float(ev),
+        )
+
+
+def path_costs(costs: np.ndarray, samples: np.ndarray, control_cost: np.ndarray) -> np.ndarray:
+    """Eq. (9) as settled: S(k, i) = sum_{j >= i} c[k, j] + 0.5 theta_k^T R theta_k, (K, N)."""
+    cost_to_go = np.cumsum(costs[:, ::-1], axis=1)[:, ::-1]
+    control = 0.5 * np.einsum("kd,de,ke->k", samples, control_cost, samples)
+    return cost_to_go + control[:, None]
+
+
+def probabilities(S: np.ndarray, lam: float) -> np.ndarray:
+    """Eq. (10) with min/max normalisation per step i; a column with max == min is uniform."""
+    n_rollouts = S.shape[0]
+    lo = S.min(axis=0)
+    span = S.max(axis=0) - lo
+    # A range at rounding level carries no information about the rollouts; amplifying it to
+    # the full [0, 1/lambda] would turn float noise into a confident choice.
+    scale = np.abs(S).max(axis=0)
+    informative = span > 4.0 * np.finfo(float).eps * scale
+    safe_span = np.where(informative, span, 1.0)
+    logits = -(S - lo) / (lam * safe_span)
+    weights = np.exp(logits)  # in [exp(-1/lam), 1]: the best rollout has weight 1, no overflow
+    P = weights / weights.sum(axis=0)
+    P[:, ~informative] = 1.0 / n_rollouts
+    return P
+
+
+def step_weights(n_steps: int) -> np.ndarray:
+    """Weights of eq. (12) on dtheta_i, 0-indexed: (N - i) for the paper's i = 1..N-1 and 0 for
+    the last step; [1] for N = 1, where the printed sum would be empty."""
+    if n_steps == 1:
+        return np.ones(1)
+    w = np.arange(n_steps, 0, -1, dtype=float) - 1.0  # N-1, ..., 1, 0
+    return w / w.sum()
+
+
+class PI2:
+    """Ask/tell PI^2, for rollouts run elsewhere (e.g. in parallel worker processes).
+
+    ``ask()`` returns the K samples of the next update; calling it again before ``tell`` returns
+    the same samples. ``tell(costs)`` takes the (K, N) per-step costs of those samples in the same
+    order and applies eq. (9)-(13). ``state_dict()`` / ``from_state_dict()`` checkpoint and
+    resume exactly, also between ``ask`` and ``tell``.
+    """
+
+    def __init__(self, config: PI2Config, theta0: ArrayLike) -> None:
+        if not isinstance(config, PI2Config):
+            raise ValueError(f"config must be a PI2Config, got {type(config).__name__}")
+        self._config = config
+        self._low = np.asarray(config.low, dtype=float)
+        self._high = np.asarray(config.high, dtype=float)
+        self._R = np.asarray(config.control_cost, dtype=float)
+        theta = finite_array("theta0", theta0, ndim=1)
+        if theta.shape != (config.dim,):
+            raise ValueError(f"theta0 must have length {config.dim}, got {theta.shape[0]}")
+        if np.any(theta < self._low) or np.any(theta > self._high):
+            raise ValueError(
+                f"theta0 must lie within [low, high] = [{list(config.low)}, {list(config.high)}],"
+                f" got {theta.tolist()}"
+            )
+        self._theta = theta.copy()
+        self._sigma = np.asarray(config.sigma, dtype=float).copy()
+        self._rng = np.random.Generator(np.random.PCG64(config.seed))
+        self._pending: np.ndarray | None = None
+        self._history: list[PI2Update] = []
+
+    @property
+    def config(self) -> PI2Config:
+        return self._config
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Current mean, (D,) (a copy)."""
+        return self._theta.copy()
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Exploration for the next samples, (D,) (a copy)."""
+        return self._sigma.copy()
+
+    @property
+    def history(self) -> list[PI2Update]:
+        """All updates so far, oldest first (a new list; the updates are immutable)."""
+        return list(self._history)
+
+    def ask(self) -> np.ndarray:
+        """Samples theta_k for the next update, (K, D), within [low, high] (Table 1, step 1)."""
+        if self._pending is None:
+            cfg = self._config
+            noise = self._rng.standard_normal((cfg.n_rollouts, cfg.dim)) * self._sigma
+            self._pending = _frozen(np.clip(self._theta + noise, self._low, self._high))
+        return self._pending.copy()
+
+    def tell(self, costs: ArrayLike) -> PI2Update:
+        """Apply eq. (9)-(13) to the per-step costs c[k, i] of the samples from :meth:`ask`.
+
+        ``costs`` must be finite with shape (K, N). Infinite costs are rejected rather than
+        treated as "infinitely bad": one +inf makes the min/max range infinite and every other
+        rollout indistinguishable. Charge a fall with a finite cost per step not taken.
+        """
+        if self._pending is None:
+            raise RuntimeError("tell() needs the samples of a preceding ask()")
+        cfg = self._config
+        c = finite_array("costs", costs, ndim=2)
+        if c.shape != (cfg.n_rollouts, cfg.n_steps):
+            raise ValueError(
+                f"costs must have shape ({cfg.n_rollouts}, {cfg.n_steps}) (K, N), got {c.shape}"
+            )
+        samples = self._pending
+        theta = self._theta
+        deltas = samples - theta
+        S = path_costs(c, samples, self._R)
+        P = probabilities(S, cfg.lam)
+        dtheta_i = P.T @ deltas  # eq. (11), (N, D)
+        dtheta = step_weights(cfg.n_steps) @ dtheta_i  # eq. (12)
+        # theta + dtheta is a convex combination of the samples, so it is already within the
+        # limits up to rounding; the clip of eq. (13) only guards that rounding.
+        theta_new = np.clip(theta + dtheta, self._low, self._high)
+        update = PI2Update(
+            index=len(self._history),
+            theta=_frozen(theta),
+            samples=samples,
+            costs=_frozen(c),
+            S=_frozen(S),
+            P=_frozen(P),
+            dtheta=_frozen(dtheta),
+            theta_new=_frozen(theta_new),
+            sigma=_frozen(self._sigma),
+        )
+        self._history.append(update)
+        self._theta = theta_new.copy()
+        self._sigma = self._sigma * cfg.sigma_decay
+        self._pending = None
+        return update
+
+    def record_evaluation(self, cost: float) -> PI2Update:
+        """Attach the cost of the evaluation run with the new theta (Table 1's last two lines)
+        to the latest update and return the amended update."""
+        if not self._history:
+            raise RuntimeError("record_evaluation() needs a preceding tell()")
+        update = replace(self._history[-1], evaluation_cost=finite("cost", cost))
+        self._history[-1] = update
+        return update
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume exactly; JSON-serialisable (lists, floats, ints)."""
+        return {
+            "version": STATE_VERSION,
+            "config": self._config.to_dict(),
+            "theta": self._theta.tolist(),
+            "sigma": self._sigma.tolist(),
+            "rng": _jsonable(self._rng.bit_generator.state),
+            "pending": None if self._pending is None else self._pending.tolist(),
+            "history": [u.to_dict() for u in self._history],
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> PI2:
+        """Rebuild a :class:`PI2` from :meth:`state_dict` (also after a JSON round trip)."""
+        if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
+            raise ValueError(f"state must be a PI2 state_dict of version {STATE_VERSION}")
+        try:
+            config = PI2Config(**state["config"])
+            # theta0 is only used for validation here; the real theta is set below.
+            opt = cls(config, state["theta"])
+            opt._sigma = finite_array("state sigma", state["sigma"], ndim=1).copy()
+            opt._rng.bit_generator.state = state["rng"]
+            pending = state["pending"]
+            opt._pending = (
+                None if pending is None else _frozen(finite_array("state pending", pending, ndim=2))
+            )
+            opt._history = [PI2Update.from_dict(u) for u in state["history"]]
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"state is not a valid PI2 state_dict: {exc!r}") from None
+        if opt._sigma.shape != (config.dim,):
+            raise ValueError(f"state sigma must have length {config.dim}")
+        if opt._pending is not None and opt._pending.shape != (config.n_rollouts, config.dim):
+            raise ValueError(f"state pending must have shape ({config.n_rollouts}, {config.dim})")
+        return opt
+
+
+def _jsonable(obj: Any) -> Any:
+    """numpy's bit_generator.state is plain dicts and Python ints; make sure of it."""
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+@dataclass(frozen=True)
+class PI2Result:
+    """Outcome of :func:`minimize`: final theta, every update, and the evaluation costs
+    (one per update, empty if no ``evaluate`` was given)."""
+
+    theta: np.ndarray
+    history: list[PI2Update] = field(default_factory=list)
+    evaluation_costs: list[float] = field(default_factory=list)
+
+
+def minimize(
+    step_costs: Callable[[np.ndarray], ArrayLike],
+    theta0: ArrayLike,
+    config: PI2Config,
+    n_updates: int,
+    evaluate: Callable[[np.ndarray], float] | None = None,
+) -> PI2Result:
+    """Run ``n_updates`` PI^2 updates serially (Table 1).
+
+    step_costs(theta_k) returns the N per-step costs of one rollout with theta_k.
+    evaluate(theta), if given, is called after each update with the new theta (the paper's
+    evaluation experiment) and its cost is stored with the update.
+    """
+    n_updates = integer_at_least("n_updates", n_updates, 0)
+    opt = PI2(config, theta0)
+    evaluation_costs: list[float] = []
+    for _ in range(n_updates):
+        samples = opt.ask()
+        rows = [finite_array("step_costs(theta)", step_costs(s), ndim=1) for s in samples]
+        if any(r.shape != (config.n_steps,) for r in rows):
+            raise ValueError(f"step_costs(theta) must return {config.n_steps} per-step costs")
+        opt.tell(np.stack(rows))
+        if evaluate is not None:
+            cost = finite("evaluate(theta)", evaluate(opt.theta))
+            opt.record_evaluation(cost)
+            evaluation_costs.append(cost)
+    return PI2Result(theta=opt.theta, history=opt.history, evaluation_costs=evaluation_costs)
+
+
+__all__: Sequence[str] = (
+    "DEFAULT_KT_HIGH",
+    "DEFAULT_KT_LOW",
+    "DEFAULT_KT_SIGMA",
+    "DEFAULT_KT_SIGMA_DECAY",
+    "DEFAULT_LAMBDA",
+    "PI2",
+    "PI2Config",
+    "PI2Result",
+    "PI2Update",
+    "default_kt_config",
+    "minimize",
+    "path_costs",
+    "probabilities",
+    "step_weights",
+)

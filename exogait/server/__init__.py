@@ -1,0 +1,1 @@
+"""Interfaces: the REST API, the learning-job runner, auth and the ``exogait`` CLI."""

@@ -1,0 +1,1 @@
+"""Persistence: patients, versioned parameter profiles, learning jobs and episodes."""

@@ -1,0 +1,1 @@
+"""The live view: the walking HEHA in the browser (viser)."""
