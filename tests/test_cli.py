@@ -42,3 +42,57 @@ def test_goal_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None
     assert "Traceback" not in out.stderr
     assert option in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_episode_table_and_json() -> None:
+    out = run("episode", "--slope", "6", "--steps", "2")
+    assert out.returncode == 0, out.stderr
+    assert "stable steps m = 2/2" in out.stdout
+    out = run("episode", "--slope", "6", "--steps", "2", "--json", "--fixed-step", "0.12")
+    data = json.loads(out.stdout)
+    assert data["m"] == 2 and data["steps"][0]["g_m"] == pytest.approx(0.12)
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["--slope", "25"], "--slope"),
+        (["--slope", "-1"], "--slope"),
+        (["--k", "nan"], "--k"),
+        (["--t", "inf"], "--t"),
+        (["--steps", "0"], "--steps"),
+        (["--patient-mass", "400"], "--patient-mass"),
+        (["--patient-height", "0.5"], "--patient-height"),
+        (["--weights", "1,1"], "--weights"),
+        (["--weights", "-1,1,1"], "--weights"),
+    ],
+)
+def test_episode_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
+    out = run("episode", *args)
+    assert out.returncode == 2
+    assert "Traceback" not in out.stderr
+    assert out.stderr.startswith(f"error: {option}")
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_model_writes_mjcf_that_mujoco_loads(tmp_path: Path) -> None:
+    import mujoco
+
+    xml = tmp_path / "heha.xml"
+    out = run(
+        "model",
+        "--patient-mass",
+        "75",
+        "--patient-height",
+        "1.75",
+        "--slope",
+        "12",
+        "--xml",
+        str(xml),
+    )
+    assert out.returncode == 0, out.stderr
+    assert mujoco.MjModel.from_xml_path(str(xml)).nu == 8
+    out = run("model", "--slope", "40", "--xml", str(xml))
+    assert out.returncode == 2 and "--slope" in out.stderr
+    out = run("model", "--xml", str(tmp_path))
+    assert out.returncode == 2 and "directory" in out.stderr

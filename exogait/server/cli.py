@@ -1,17 +1,24 @@
 """The ``exogait`` command line (Typer).
 
-Commands print a one-line error and exit with code 2 on bad input; they never show a traceback.
+Commands print a one-line error naming the option and exit with code 2 on bad input; they never
+show a traceback.
 """
 
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from exogait import __version__
 from exogait.models import gait
+from exogait.models.cost import CostWeights
+from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
+from exogait.models.heha import to_xml
+from exogait.models.patient import Patient, Terrain
 
 app = typer.Typer(
     name="exogait",
@@ -21,12 +28,44 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
+bench_app = typer.Typer(
+    help="Benchmarks: print speed figures against a baseline measured in the same run.",
+    no_args_is_help=True,
+)
+app.add_typer(bench_app, name="bench")
+
+# Argument names of the science layer and the options that set them, for error messages.
+OPTION_OF = {
+    "k": "--k",
+    "t": "--t",
+    "z_com_m": "--z-com",
+    "slope_deg": "--slope",
+    "n_steps": "--steps",
+    "fixed_step_m": "--fixed-step",
+    "mass_kg": "--patient-mass",
+    "height_m": "--patient-height",
+    "seed": "--seed",
+    "crutch_jitter_m": "--crutch-jitter",
+    "w1": "--weights",
+    "w2": "--weights",
+    "w3": "--weights",
+    "weights": "--weights",
+}
 
 
 def fail(message: str) -> None:
     """Print a one-line error and exit with the usage-error code 2."""
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code=2)
+
+
+def fail_on(exc: ValueError) -> None:
+    """Report a science-layer ValueError under the name of the option that caused it."""
+    text = str(exc)
+    match = re.match(r"^(\w+)", text)
+    if match and match.group(1) in OPTION_OF:
+        text = f"{OPTION_OF[match.group(1)]}: {text}"
+    fail(text)
 
 
 def version_callback(value: bool) -> None:
@@ -57,11 +96,138 @@ def goal(
     try:
         result = gait.swing_goal(k, t, z_com, slope)
     except ValueError as exc:
-        fail(str(exc).replace("z_com_m", "--z-com").replace("slope_deg", "--slope"))
+        fail_on(exc)
     if as_json:
         typer.echo(json.dumps({"g_m": result.g_m, "h_m": result.h_m}))
     else:
         typer.echo(f"g = {result.g_m:.4f} m   h = {result.h_m:.4f} m")
+
+
+PatientMass = Annotated[float, typer.Option("--patient-mass", help="Patient mass, kg.")]
+PatientHeight = Annotated[float, typer.Option("--patient-height", help="Patient height, m.")]
+Slope = Annotated[float, typer.Option("--slope", help="Uphill slope, degrees (0-20).")]
+
+
+@app.command()
+def model(
+    xml: Annotated[Path, typer.Option("--xml", help="Where to write the MJCF file.")],
+    patient_mass: PatientMass = 75.0,
+    patient_height: PatientHeight = 1.75,
+    slope: Slope = 12.0,
+) -> None:
+    """Write a patient's HEHA model as MJCF, for MuJoCo's own viewer."""
+    try:
+        patient = Patient(mass_kg=patient_mass, height_m=patient_height)
+        terrain = Terrain(slope_deg=slope)
+    except ValueError as exc:
+        fail_on(exc)
+    if xml.is_dir():
+        fail(f"--xml: {xml} is a directory")
+    try:
+        xml.write_text(to_xml(patient, terrain))
+    except OSError as exc:
+        fail(f"--xml: cannot write {xml}: {exc.strerror}")
+    typer.echo(f"wrote {xml} ({patient_mass:g} kg, {patient_height:g} m, slope {slope:g} deg)")
+
+
+def print_episode(result: EpisodeResult) -> None:
+    """A readable per-step table and the episode summary."""
+    spec = result.spec
+    typer.echo(
+        f"{'step':>4} {'leg':>3} {'stable':>6} {'crutch N':>9} {'%BW':>5} {'Vp deg2':>8} "
+        f"{'Zcom m':>7} {'g m':>6} {'h m':>6} {'time s':>6}"
+    )
+    for st in result.steps:
+        typer.echo(
+            f"{st.index + 1:>4} {st.swing_side:>3} {'yes' if st.stable else 'NO':>6} "
+            f"{st.crutch_load_n:>9.1f} {100 * st.crutch_load_bw:>5.1f} "
+            f"{st.pitch_variance_deg2:>8.2f} {st.z_com_m:>7.3f} {st.g_m:>6.3f} {st.h_m:>6.3f} "
+            f"{st.duration_s:>6.2f}"
+        )
+    typer.echo(
+        f"stable steps m = {result.m}/{spec.n_steps}   cost R = {result.cost:.4f} "
+        f"({spec.cost_form})   trunk advance {result.trunk_advance_m:.2f} m"
+    )
+    if result.fall:
+        typer.echo(f"stopped: {result.fall} at t = {result.fall_time_s:.2f} s")
+
+
+@app.command()
+def episode(
+    k: Annotated[float, typer.Option("--k", help="Gait parameter k of eq. (1).")] = 1.53,
+    t: Annotated[float, typer.Option("--t", help="Gait parameter t of eq. (1), metres.")] = 0.13,
+    slope: Slope = 12.0,
+    steps: Annotated[int, typer.Option("--steps", help="Steps N of the episode.")] = 6,
+    fixed_step: Annotated[
+        float | None,
+        typer.Option("--fixed-step", help="Fixed step length g in metres (the baseline)."),
+    ] = None,
+    patient_mass: PatientMass = 75.0,
+    patient_height: PatientHeight = 1.75,
+    weights: Annotated[
+        str, typer.Option("--weights", help="Cost weights w1,w2,w3 of eq. (7).")
+    ] = "0.3333333333333333,0.3333333333333333,0.3333333333333333",
+    paper_cost: Annotated[
+        bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")
+    ] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the crutch-placement jitter.")] = 0,
+    crutch_jitter: Annotated[
+        float, typer.Option("--crutch-jitter", help="Pilot's crutch placement jitter, m (SD).")
+    ] = 0.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print every metric as JSON.")] = False,
+    with_motion: Annotated[
+        bool, typer.Option("--with-motion", help="With --json: include the recorded motion.")
+    ] = False,
+) -> None:
+    """Walk one episode by physics and print its per-step metrics and cost (eq. 7)."""
+    try:
+        spec = EpisodeSpec(
+            k=k,
+            t=t,
+            slope_deg=slope,
+            n_steps=steps,
+            fixed_step_m=fixed_step,
+            patient=Patient(mass_kg=patient_mass, height_m=patient_height),
+            weights=CostWeights.parse(weights),
+            cost_form="paper" if paper_cost else "normalised",
+            seed=seed,
+            crutch_jitter_m=crutch_jitter,
+            record=with_motion,
+        )
+    except ValueError as exc:
+        fail_on(exc)
+    result = run_episode(spec)
+    if as_json:
+        out = result.metrics()
+        if with_motion and result.motion is not None:
+            out["motion"] = {
+                "t": result.motion.t.tolist(),
+                "qpos": result.motion.qpos.tolist(),
+                "phase": result.motion.phase.tolist(),
+                "step": result.motion.step.tolist(),
+            }
+        typer.echo(json.dumps(out))
+    else:
+        print_episode(result)
+
+
+@bench_app.command("episode")
+def bench_episode(
+    slope: Slope = 12.0,
+    steps: Annotated[int, typer.Option("--steps", help="Steps per episode.")] = 10,
+    repeats: Annotated[int, typer.Option("--repeats", help="Episodes to time.")] = 3,
+) -> None:
+    """Episode speed: simulated s per wall s, and runner steps/s against raw mj_step."""
+    from exogait.server.bench import bench_episode as run_bench
+
+    if repeats < 1:
+        fail("--repeats must be >= 1")
+    try:
+        spec = EpisodeSpec(slope_deg=slope, n_steps=steps, record=False)
+    except ValueError as exc:
+        fail_on(exc)
+    for line in run_bench(spec, repeats):
+        typer.echo(line)
 
 
 def main() -> None:

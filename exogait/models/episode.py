@@ -1,0 +1,416 @@
+"""One episode: the HEHA walks N steps up the slope; per-step metrics, falls, the cost of eq. (7).
+
+A fall is physics, never scripted (the brief's "stable step"): the trunk pitches or rolls past
+a limit, the pelvis sinks below a height limit, a body other than a foot or a crutch tip
+touches the ground, or the simulation diverges. A step is stable when it completes with no
+fall, the swing foot lands within ``LANDING_TOLERANCE_M`` of its goal and both feet are down
+at its end. The episode stops at the first step that is not stable; m is the number of stable
+steps before it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from exogait.models.checks import finite, integer_at_least, non_negative
+from exogait.models.controller import (
+    CONTROL_PERIOD_STEPS,
+    SWING_S,
+    GaitController,
+    Phase,
+    Sensors,
+    StepPlan,
+    read_sensors,
+)
+from exogait.models.cost import CostForm, CostWeights, StepCostInput, episode_cost, step_costs
+from exogait.models.gait import SwingGoal, fixed_step_goal, swing_goal
+from exogait.models.heha import HEHA, SIDES, build
+from exogait.models.ik import crutch_ik, leg_ik
+from exogait.models.patient import Patient, Terrain
+
+MAX_PITCH_DEG = 45.0
+MAX_ROLL_DEG = 30.0
+MIN_PELVIS_HEIGHT_FRACTION = 0.6
+"""Pelvis above the ground beneath it, as a fraction of leg length, below which it is a fall."""
+LANDING_TOLERANCE_M = 0.05
+MID_SWING = (0.25, 0.75)
+"""Mid-swing as fractions of the swing: the toe may drag at toe-off and the heel strikes at the
+end, but a foot that touches the ground between these scuffs."""
+SETTLE_S = 0.6
+RECORD_EVERY_TICKS = 2
+"""Record the motion every 2 control ticks: 50 Hz."""
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """Everything that defines an episode; the same spec gives the same result bit for bit."""
+
+    k: float = 1.53
+    t: float = 0.13
+    slope_deg: float = 12.0
+    n_steps: int = 6
+    fixed_step_m: float | None = None
+    patient: Patient = field(default_factory=Patient)
+    weights: CostWeights = field(default_factory=CostWeights)
+    cost_form: CostForm = "normalised"
+    seed: int = 0
+    crutch_jitter_m: float = 0.0
+    record: bool = True
+
+    def __post_init__(self) -> None:
+        finite("k", self.k)
+        finite("t", self.t)
+        Terrain(self.slope_deg)
+        integer_at_least("n_steps", self.n_steps, 1)
+        if self.fixed_step_m is not None:
+            finite("fixed_step_m", self.fixed_step_m)
+        integer_at_least("seed", self.seed, 0)
+        non_negative("crutch_jitter_m", self.crutch_jitter_m)
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Per-step metrics (Sect. 3): r_i of eq. (8), Vp, the goal, and how the step ended."""
+
+    index: int
+    swing_side: str
+    stable: bool
+    crutch_load_n: float
+    crutch_load_bw: float
+    pitch_variance_deg2: float
+    z_com_m: float
+    g_m: float
+    h_m: float
+    duration_s: float
+    landing_error_m: float
+    swing_ground_contact_s: float
+    failure: str | None = None
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The recorded motion for playback, per frame: time (s), qpos (n, nq), phase, step index,
+    crutch normal forces (n, 2) right and left (N), and the whole-body CoM (n, 3) (m)."""
+
+    t: np.ndarray
+    qpos: np.ndarray
+    phase: np.ndarray
+    step: np.ndarray
+    crutch_force: np.ndarray
+    com: np.ndarray
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """What an episode produced."""
+
+    spec: EpisodeSpec
+    steps: list[StepMetrics]
+    m: int
+    cost: float
+    step_costs: np.ndarray
+    fall: str | None
+    fall_time_s: float | None
+    body_mass_kg: float
+    trunk_advance_m: float
+    sim_time_s: float
+    motion: Motion | None
+    swing_paths: list[np.ndarray]
+
+    @property
+    def mean_crutch_load_n(self) -> float:
+        """Mean of r_i over the stable steps (N); NaN when no step was stable."""
+        loads = [s.crutch_load_n for s in self.steps if s.stable]
+        return float(np.mean(loads)) if loads else float("nan")
+
+    @property
+    def mean_pitch_variance_deg2(self) -> float:
+        """Mean of Vp over the stable steps (deg^2); NaN when no step was stable."""
+        values = [s.pitch_variance_deg2 for s in self.steps if s.stable]
+        return float(np.mean(values)) if values else float("nan")
+
+    def metrics(self) -> dict[str, object]:
+        """The episode's metrics as plain numbers (no motion), for JSON and storage."""
+
+        def number(x: float) -> float | None:
+            return None if not math.isfinite(x) else float(x)
+
+        return {
+            "n_steps": self.spec.n_steps,
+            "m": self.m,
+            "cost": self.cost,
+            "cost_form": self.spec.cost_form,
+            "step_costs": [float(c) for c in self.step_costs],
+            "fall": self.fall,
+            "fall_time_s": self.fall_time_s,
+            "body_mass_kg": self.body_mass_kg,
+            "mean_crutch_load_n": number(self.mean_crutch_load_n),
+            "mean_pitch_variance_deg2": number(self.mean_pitch_variance_deg2),
+            "trunk_advance_m": self.trunk_advance_m,
+            "sim_time_s": self.sim_time_s,
+            "steps": [
+                {key: (number(v) if isinstance(v, float) else v) for key, v in vars(st).items()}
+                for st in self.steps
+            ],
+        }
+
+
+@lru_cache(maxsize=16)
+def heha_for(patient: Patient, slope_deg: float) -> HEHA:
+    """The compiled model of a patient on a slope; cached, models are never modified."""
+    return build(patient, Terrain(slope_deg))
+
+
+def goal_function(spec: EpisodeSpec) -> Callable[[float], SwingGoal]:
+    """Eq. (1)-(2) for the adaptive gait, or the fixed-step baseline."""
+    if spec.fixed_step_m is not None:
+        goal = fixed_step_goal(spec.fixed_step_m, spec.slope_deg)
+        return lambda _z: goal
+    return lambda z: swing_goal(spec.k, spec.t, z, spec.slope_deg)
+
+
+def standing_pose(heha: HEHA, data: mujoco.MjData) -> tuple[float, float]:
+    """Put the HEHA standing on the slope, feet together, crutches planted ahead.
+
+    Returns the pelvis (x, z) the controller should hold while it settles.
+    """
+    geo = heha.geometry
+    slope = heha.slope_rad
+    model = heha.model
+    mujoco.mj_resetData(model, data)
+    # Ankle height above a flat foot on the slope, plus 2 mm so nothing starts in contact.
+    ankle_z = (geo.ankle_height + 0.002) / math.cos(slope)
+    pelvis = (0.02, ankle_z + 0.97 * geo.leg_length)
+    data.qpos[0:3] = [pelvis[0], 0.0, pelvis[1]]
+    data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+    for side in SIDES:
+        legs = leg_ik(pelvis, (0.0, ankle_z), geo.thigh, geo.shank, 0.0)
+        data.qpos[heha.qpos_adr[f"hip_{side}"]] = legs.hip
+        data.qpos[heha.qpos_adr[f"knee_{side}"]] = legs.knee
+        data.qpos[heha.qpos_adr[f"ankle_{side}"]] = -legs.hip + legs.knee + slope
+        data.ctrl[heha.actuator[f"hip_{side}"]] = legs.hip
+        data.ctrl[heha.actuator[f"knee_{side}"]] = legs.knee
+        shoulder = (pelvis[0], pelvis[1] + geo.shoulder_z)
+        tip_x = 0.45
+        tip = (tip_x, heha.ground_height(tip_x) + 0.022 / math.cos(slope))
+        pose = crutch_ik(shoulder, tip, 0.0, geo.crutch_splay)
+        reach = pose.length - geo.crutch_rest_length
+        data.qpos[heha.qpos_adr[f"shoulder_{side}"]] = pose.shoulder
+        data.qpos[heha.qpos_adr[f"reach_{side}"]] = reach
+        data.ctrl[heha.actuator[f"shoulder_{side}"]] = pose.shoulder
+        data.ctrl[heha.actuator[f"reach_{side}"]] = reach
+    mujoco.mj_forward(model, data)
+    return pelvis
+
+
+class _Contacts:
+    """Which robot geoms touch the ground at one instant."""
+
+    def __init__(self, heha: HEHA) -> None:
+        self.ground = heha.ground_geom
+        self.foot = heha.foot_geoms
+        self.allowed = set(heha.foot_geoms.values()) | set(heha.tip_geoms.values())
+
+    def read(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[set[int], str | None]:
+        """Geoms in ground contact, and the name of a body that must not touch, if any."""
+        touching: set[int] = set()
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 == self.ground:
+                touching.add(g2)
+            elif g2 == self.ground:
+                touching.add(g1)
+        for g in touching:
+            if g not in self.allowed:
+                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+                return touching, f"ground contact by {name}"
+        return touching, None
+
+
+def _fall_criterion(heha: HEHA, data: mujoco.MjData, s: Sensors, bad_contact: str | None):
+    """The first fall criterion that fires, or None."""
+    if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+        return "simulation diverged"
+    if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+        return "simulation diverged"
+    if abs(math.degrees(s.pitch)) > MAX_PITCH_DEG:
+        return f"trunk pitch beyond {MAX_PITCH_DEG:g} deg"
+    if abs(math.degrees(s.roll)) > MAX_ROLL_DEG:
+        return f"trunk roll beyond {MAX_ROLL_DEG:g} deg"
+    height = s.pelvis[1] - heha.ground_height(s.pelvis[0])
+    if height < MIN_PELVIS_HEIGHT_FRACTION * heha.geometry.leg_length:
+        return "pelvis too low"
+    return bad_contact
+
+
+def run_episode(
+    spec: EpisodeSpec, on_tick: Callable[[mujoco.MjData], None] | None = None
+) -> EpisodeResult:
+    """Walk ``spec.n_steps`` steps by physics and measure each (Sect. 3, eq. 7-8).
+
+    ``on_tick``, if given, sees the simulation after every control tick of the steps.
+    """
+    heha = heha_for(spec.patient, float(spec.slope_deg))
+    model = heha.model
+    data = mujoco.MjData(model)
+    dt = CONTROL_PERIOD_STEPS * model.opt.timestep
+    pelvis = standing_pose(heha, data)
+    controller = GaitController(
+        heha,
+        goal_function(spec),
+        crutch_jitter_m=spec.crutch_jitter_m,
+        rng=np.random.default_rng(spec.seed),
+    )
+    contacts = _Contacts(heha)
+    body_mass = heha.total_mass_kg
+    weight_n = body_mass * GRAVITY
+
+    # Settle on the slope before the first step, holding the start posture.
+    controller.plan = StepPlan(
+        index=-1, swing="r", stance="l", goal=SwingGoal(0.0, 0.0), pelvis_end=pelvis
+    )
+    controller.plant_all(read_sensors(heha, data))
+    for _ in range(int(round(SETTLE_S / dt))):
+        s = read_sensors(heha, data)
+        controller.phase, controller.phase_time = Phase.SUPPORT, 0.0
+        controller.tick(data, s, dt)
+        mujoco.mj_step(model, data, nstep=CONTROL_PERIOD_STEPS)
+    start_x = float(data.qpos[0])
+    t0 = float(data.time)
+
+    frames_t: list[float] = []
+    frames_q: list[np.ndarray] = []
+    frames_phase: list[int] = []
+    frames_step: list[int] = []
+    frames_force: list[tuple[float, float]] = []
+    frames_com: list[np.ndarray] = []
+    com_adr = heha.sensor_adr["com"]
+    steps: list[StepMetrics] = []
+    swing_paths: list[np.ndarray] = []
+    fall: str | None = None
+    fall_time: float | None = None
+    tick_index = 0
+
+    for index in range(spec.n_steps):
+        s = read_sensors(heha, data)
+        plan = controller.start_step(index, s)
+        loads: list[float] = []
+        pitches: list[float] = []
+        scuff_s = 0.0
+        step_start = float(data.time)
+        done = False
+        touching: set[int] = set()
+        last_touch = {side: -1.0 for side in SIDES}
+        while not done:
+            done = controller.tick(data, s, dt)
+            mujoco.mj_step(model, data, nstep=CONTROL_PERIOD_STEPS)
+            tick_index += 1
+            if on_tick is not None:
+                on_tick(data)
+            s = read_sensors(heha, data)
+            touching, bad_contact = contacts.read(model, data)
+            for side in SIDES:
+                if heha.foot_geoms[side] in touching:
+                    last_touch[side] = float(data.time)
+            loads.append(s.crutch_force["r"] + s.crutch_force["l"])
+            pitches.append(math.degrees(s.pitch))
+            if (
+                controller.phase == Phase.SWING
+                and MID_SWING[0] * SWING_S <= controller.phase_time <= MID_SWING[1] * SWING_S
+                and heha.foot_geoms[plan.swing] in touching
+            ):
+                scuff_s += dt
+            if spec.record and tick_index % RECORD_EVERY_TICKS == 0:
+                frames_t.append(float(data.time) - t0)
+                frames_q.append(data.qpos.copy())
+                frames_phase.append(int(controller.phase))
+                frames_step.append(index)
+                frames_force.append((s.crutch_force["r"], s.crutch_force["l"]))
+                frames_com.append(data.sensordata[com_adr : com_adr + 3].copy())
+            fall = _fall_criterion(heha, data, s, bad_contact)
+            if fall is not None:
+                fall_time = float(data.time) - t0
+                break
+            if float(data.time) - step_start > 20.0:  # a controller bug, never a silent hang
+                fall = "step did not finish"
+                break
+        if plan.swing_path is not None:
+            swing_paths.append(plan.swing_path.x.copy())
+        landing_error = float("nan")
+        failure = fall
+        if fall is None:
+            goal_x = plan.goal_xz[0]
+            landing_error = abs(s.ankle[plan.swing][0] - goal_x)
+            # Contacts flicker at rest; a foot is down if it touched in the last 0.1 s.
+            feet_down = all(data.time - last_touch[side] <= 0.1 for side in SIDES)
+            if landing_error > LANDING_TOLERANCE_M:
+                failure = f"swing foot landed {100 * landing_error:.1f} cm from its goal"
+            elif not feet_down:
+                failure = "support not re-established"
+        load = float(np.mean(loads)) if loads else 0.0
+        steps.append(
+            StepMetrics(
+                index=index,
+                swing_side=plan.swing,
+                stable=failure is None,
+                crutch_load_n=load,
+                crutch_load_bw=load / weight_n,
+                pitch_variance_deg2=float(np.var(pitches)) if pitches else 0.0,
+                z_com_m=plan.z_com_m,
+                g_m=plan.goal.g_m,
+                h_m=plan.goal.h_m,
+                duration_s=float(data.time) - step_start,
+                landing_error_m=landing_error,
+                swing_ground_contact_s=scuff_s,
+                failure=failure,
+            )
+        )
+        if failure is not None:
+            if fall is None:
+                fall, fall_time = failure, float(data.time) - t0
+            break
+
+    m = sum(1 for _ in _stable_prefix(steps))
+    cost_inputs = [
+        StepCostInput(st.stable, st.crutch_load_n, st.pitch_variance_deg2) for st in steps
+    ]
+    costs = step_costs(cost_inputs, spec.n_steps, spec.weights, spec.cost_form, body_mass)
+    motion = None
+    if spec.record and frames_q:
+        motion = Motion(
+            t=np.array(frames_t),
+            qpos=np.array(frames_q),
+            phase=np.array(frames_phase, dtype=np.int8),
+            step=np.array(frames_step, dtype=np.int16),
+            crutch_force=np.array(frames_force),
+            com=np.array(frames_com),
+        )
+    return EpisodeResult(
+        spec=spec,
+        steps=steps,
+        m=m,
+        cost=episode_cost(cost_inputs, spec.n_steps, spec.weights, spec.cost_form, body_mass),
+        step_costs=costs,
+        fall=fall,
+        fall_time_s=fall_time,
+        body_mass_kg=body_mass,
+        trunk_advance_m=float(data.qpos[0]) - start_x,
+        sim_time_s=float(data.time) - t0,
+        motion=motion,
+        swing_paths=swing_paths,
+    )
+
+
+def _stable_prefix(steps: list[StepMetrics]):
+    for st in steps:
+        if not st.stable:
+            return
+        yield st

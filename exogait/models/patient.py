@@ -1,0 +1,110 @@
+"""The patient, the exoskeleton and the terrain: the inputs of a per-patient HEHA model.
+
+Segment lengths and masses come from Winter's anthropometric table (D. A. Winter,
+*Biomechanics and Motor Control of Human Movement*, 4th ed., 2009, Table 4.1 and Fig. 4.1):
+lengths as fractions of body height H, masses as fractions of body mass M.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from exogait.models.checks import finite, in_range
+from exogait.models.gait import MAX_SLOPE_DEG
+
+# Winter (2009): segment lengths / H.
+THIGH_LENGTH_PER_H = 0.245  # hip (greater trochanter) to knee: 0.530 - 0.285
+SHANK_LENGTH_PER_H = 0.246  # knee to ankle: 0.285 - 0.039
+ANKLE_HEIGHT_PER_H = 0.039
+HIP_HEIGHT_PER_H = 0.530
+SHOULDER_HEIGHT_PER_H = 0.818
+SHOULDER_WIDTH_PER_H = 0.259
+FOOT_LENGTH_PER_H = 0.152
+HIP_JOINT_SPACING_PER_H = 0.103  # between the hip joint centres, about half the hip width 0.191 H
+# Winter (2009): segment masses / M, and centre of mass from the proximal end / segment length.
+HAT_MASS_FRACTION = 0.678  # head, arms and trunk
+ARM_MASS_FRACTION = 0.050  # upper arm 0.028 + forearm 0.016 + hand 0.006, one side
+THIGH_MASS_FRACTION = 0.100
+SHANK_MASS_FRACTION = 0.0465
+FOOT_MASS_FRACTION = 0.0145
+THIGH_COM_PROXIMAL = 0.433
+SHANK_COM_PROXIMAL = 0.433
+HAT_COM_FROM_SHOULDER = 0.626  # of the shoulder-to-hip distance, measured down from the shoulder
+
+MASS_RANGE_KG = (35.0, 150.0)
+HEIGHT_RANGE_M = (1.40, 2.10)
+
+
+@dataclass(frozen=True)
+class Patient:
+    """A patient's body: mass (kg), height (m), optional measured leg segments (m), arm strength.
+
+    ``arm_push_fraction`` is the largest force one arm can push down a crutch with, as a fraction
+    of the patient's body weight; it caps the crutch actuators.
+    """
+
+    mass_kg: float = 75.0
+    height_m: float = 1.75
+    thigh_length_m: float | None = None
+    shank_length_m: float | None = None
+    arm_push_fraction: float = 0.6
+
+    def __post_init__(self) -> None:
+        in_range("mass_kg", self.mass_kg, *MASS_RANGE_KG)
+        in_range("height_m", self.height_m, *HEIGHT_RANGE_M)
+        for name in ("thigh_length_m", "shank_length_m"):
+            value = getattr(self, name)
+            if value is not None:
+                in_range(name, value, 0.15 * self.height_m, 0.35 * self.height_m)
+        in_range("arm_push_fraction", self.arm_push_fraction, 0.1, 1.5)
+
+    @property
+    def thigh_m(self) -> float:
+        """Hip-to-knee length, metres."""
+        return self.thigh_length_m or THIGH_LENGTH_PER_H * self.height_m
+
+    @property
+    def shank_m(self) -> float:
+        """Knee-to-ankle length, metres."""
+        return self.shank_length_m or SHANK_LENGTH_PER_H * self.height_m
+
+
+@dataclass(frozen=True)
+class Exoskeleton:
+    """Masses of the worn device, kg, per segment and side, crutches included.
+
+    Defaults are in the range of commercial walking exoskeletons (ReWalk Personal and Ekso
+    weigh about 20-25 kg) and aluminium forearm crutches (about 0.6 kg each).
+    """
+
+    pelvis_kg: float = 7.0
+    thigh_kg: float = 4.0
+    shank_kg: float = 2.5
+    foot_kg: float = 1.0
+    crutch_kg: float = 0.6
+    hip_torque_nm: float = 200.0
+    knee_torque_nm: float = 200.0
+
+    def __post_init__(self) -> None:
+        for name in ("pelvis_kg", "thigh_kg", "shank_kg", "foot_kg", "crutch_kg"):
+            in_range(name, getattr(self, name), 0.0, 50.0)
+        for name in ("hip_torque_nm", "knee_torque_nm"):
+            in_range(name, getattr(self, name), 10.0, 1000.0)
+
+    @property
+    def total_kg(self) -> float:
+        """All the equipment the patient carries: frame, both legs, both crutches."""
+        return self.pelvis_kg + 2 * (self.thigh_kg + self.shank_kg + self.foot_kg + self.crutch_kg)
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """An uphill plane rising along +x at ``slope_deg`` degrees (0-20), friction coefficient."""
+
+    slope_deg: float = 0.0
+    friction: float = 0.9
+
+    def __post_init__(self) -> None:
+        in_range("slope_deg", self.slope_deg, 0.0, MAX_SLOPE_DEG)
+        finite("friction", self.friction)
+        in_range("friction", self.friction, 0.1, 2.0)

@@ -1,0 +1,160 @@
+"""Episodes walked by MuJoCo physics: the documented good gait, absurd gaits, loads, patients.
+
+Every outcome here comes from the simulation; nothing is scripted. The "good gait" is the
+paper's learned optimum [k, t] = [1.53, 0.13], the parameters the README documents.
+"""
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from exogait.models.controller import Phase
+from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
+from exogait.models.patient import Exoskeleton, Patient
+
+GOOD_K, GOOD_T = 1.53, 0.13
+ADULT = Patient()
+
+
+@cache
+def walk(
+    slope: float,
+    n: int = 10,
+    k: float = GOOD_K,
+    t: float = GOOD_T,
+    fixed: float | None = None,
+    patient: Patient = ADULT,
+) -> EpisodeResult:
+    spec = EpisodeSpec(k=k, t=t, slope_deg=slope, n_steps=n, fixed_step_m=fixed, patient=patient)
+    return run_episode(spec)
+
+
+@pytest.mark.parametrize("slope", [0.0, 6.0, 12.0])
+@pytest.mark.parametrize("n", [6, 10])
+def test_good_gait_walks_every_step(slope: float, n: int) -> None:
+    result = walk(slope, n)
+    assert result.m == n, result.fall
+    assert result.fall is None
+    assert all(st.stable for st in result.steps)
+    assert result.cost < 1.0  # completed: at most w2 + w3 in the normalised form
+
+
+@pytest.mark.parametrize("slope", [0.0, 6.0, 12.0])
+def test_swing_foot_clears_the_ground_mid_swing(slope: float) -> None:
+    result = walk(slope)
+    assert [st.swing_ground_contact_s for st in result.steps] == [0.0] * 10
+
+
+@pytest.mark.parametrize("slope", [0.0, 6.0, 12.0])
+def test_trunk_advances_by_about_n_times_g(slope: float) -> None:
+    result = walk(slope)
+    g = np.mean([st.g_m for st in result.steps])
+    assert 0.12 < g < 0.17  # eq. (1) at the measured Z_com
+    assert result.trunk_advance_m == pytest.approx(10 * g, rel=0.15)
+    # eq. (1) really used the CoM height measured at each swing start
+    for st in result.steps:
+        assert st.g_m == pytest.approx(GOOD_K / (100 * st.z_com_m) + GOOD_T, abs=1e-12)
+        assert st.h_m == pytest.approx(st.g_m * np.tan(np.radians(slope)), abs=1e-12)
+
+
+def test_long_fixed_step_on_steep_slope_falls() -> None:
+    result = walk(18.0, fixed=0.6)
+    assert result.m < 10
+    assert result.fall  # the criterion is named
+    assert not result.steps[-1].stable
+    assert result.steps[-1].failure == result.fall
+
+
+def test_backward_step_falls() -> None:
+    result = walk(12.0, t=-0.3)
+    assert result.steps[0].g_m < 0
+    assert result.m < 10
+    assert result.fall
+
+
+@pytest.mark.parametrize("slope", [0.0, 6.0, 12.0])
+def test_crutch_load_is_plausible(slope: float) -> None:
+    result = walk(slope)
+    fractions = [st.crutch_load_bw for st in result.steps]
+    assert 0.10 <= np.mean(fractions) <= 0.70
+    assert result.mean_crutch_load_n == pytest.approx(
+        np.mean(fractions) * result.body_mass_kg * 9.81
+    )
+
+
+def test_crutch_load_against_slope_disagrees_with_the_paper() -> None:
+    """The paper's Table 3 has the crutch load rising with the slope; ours falls.
+
+    With the same fixed 0.10 m step (the longest our HEHA takes on all three slopes), the
+    mean crutch load goes down from 0 to 12 to 18 degrees. The cause is not isolated yet. In
+    our model the pilot leans the CoM a fixed horizontal distance ahead of the stance ankle and
+    plants the crutches a fixed horizontal distance ahead of the step, so the moment the
+    crutches hold in single support does not grow with the slope; the Gazebo model of the
+    paper is not described well enough to say what made its load grow. The README reports it.
+    """
+    loads = [walk(s, fixed=0.10).mean_crutch_load_n for s in (0.0, 12.0, 18.0)]
+    assert all(walk(s, fixed=0.10).m == 10 for s in (0.0, 12.0, 18.0))
+    assert loads[0] > loads[1] > loads[2]
+
+
+@pytest.mark.parametrize(("mass", "height"), [(55.0, 1.55), (95.0, 1.90)])
+def test_other_patients_walk(mass: float, height: float) -> None:
+    patient = Patient(mass_kg=mass, height_m=height)
+    result = walk(0.0, patient=patient)
+    assert result.m == 10, result.fall
+    assert result.body_mass_kg == pytest.approx(mass + Exoskeleton().total_kg)
+
+
+def test_same_inputs_same_metrics_bit_for_bit() -> None:
+    spec = EpisodeSpec(k=GOOD_K, t=GOOD_T, slope_deg=6.0, n_steps=3, crutch_jitter_m=0.01, seed=3)
+    a, b = run_episode(spec), run_episode(spec)
+    assert a.metrics() == b.metrics()
+    assert np.array_equal(a.motion.qpos, b.motion.qpos)
+    other = run_episode(EpisodeSpec(**{**vars(spec), "seed": 4}))
+    assert other.metrics() != a.metrics()  # the seed drives the crutch jitter
+
+
+def test_recorded_motion_for_playback() -> None:
+    result = walk(6.0, 6)
+    motion = result.motion
+    assert motion.qpos.shape[1] == 17
+    rate = (len(motion.t) - 1) / (motion.t[-1] - motion.t[0])
+    assert rate >= 30.0
+    assert set(np.unique(motion.phase)) == {int(p) for p in Phase}
+    assert list(np.unique(motion.step)) == list(range(6))
+    assert motion.crutch_force.shape == (len(motion.t), 2)
+    assert len(result.swing_paths) == 6
+
+
+def test_metrics_are_json_ready() -> None:
+    import json
+
+    data = json.loads(json.dumps(walk(0.0, 6).metrics()))
+    assert data["m"] == 6 and len(data["steps"]) == 6
+    assert set(data["steps"][0]) >= {
+        "stable",
+        "crutch_load_n",
+        "crutch_load_bw",
+        "pitch_variance_deg2",
+        "z_com_m",
+        "g_m",
+        "h_m",
+        "duration_s",
+    }
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"slope_deg": 25.0}, "slope_deg"),
+        ({"k": float("inf")}, "k"),
+        ({"t": float("nan")}, "t"),
+        ({"n_steps": 0}, "n_steps"),
+        ({"fixed_step_m": float("nan")}, "fixed_step_m"),
+        ({"crutch_jitter_m": -1.0}, "crutch_jitter_m"),
+    ],
+)
+def test_bad_spec(kw: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        EpisodeSpec(**kw)
