@@ -96,3 +96,56 @@ def test_model_writes_mjcf_that_mujoco_loads(tmp_path: Path) -> None:
     assert out.returncode == 2 and "--slope" in out.stderr
     out = run("model", "--xml", str(tmp_path))
     assert out.returncode == 2 and "directory" in out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["--rollouts", "1"], "--rollouts"),
+        (["--lambda", "0"], "--lambda"),
+        (["--sigma", "-0.1,0.1"], "--sigma"),
+        (["--sigma", "0.1"], "--sigma"),
+        (["--updates", "0"], "--updates"),
+        (["--k0", "9"], "--k0"),
+        (["--t0", "0.9"], "--t0"),
+        (["--workers", "0"], "--workers"),
+    ],
+)
+def test_learn_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
+    base = {"--k0": "2", "--t0": "0.1"}
+    for a, b in zip(args[::2], args[1::2], strict=True):
+        base[a] = b
+    out = run("learn", *[x for kv in base.items() for x in kv])
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr
+    assert out.stderr.startswith(f"error: {option}"), out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_learn_small_job_json_and_csv(tmp_path: Path) -> None:
+    csv_path = tmp_path / "history.csv"
+    out = run(
+        "learn",
+        "--k0",
+        "2",
+        "--t0",
+        "0.1",
+        "--slope",
+        "6",
+        "--steps",
+        "2",
+        "--rollouts",
+        "2",
+        "--updates",
+        "1",
+        "--workers",
+        "1",
+        "--json",
+        "--out",
+        str(csv_path),
+    )
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert len(data["history"]) == 2 and data["stop_reason"] in {"update limit", "converged"}
+    lines = csv_path.read_text().strip().splitlines()
+    assert lines[0].startswith("update,k,t,cost") and len(lines) == 3

@@ -112,3 +112,28 @@ def test_weights_parse() -> None:
 def test_bad_input_names_the_argument(call, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_failed_step_is_graded_by_its_shortfall() -> None:
+    def cost(shortfall: float) -> float:
+        steps = [StepCostInput(True, 200.0, 2.0), StepCostInput(False, 0.0, 0.0, shortfall)]
+        return episode_cost(steps, 6, body_mass_kg=MASS_KG)
+
+    assert cost(0.0) < cost(0.1) < cost(0.2) < cost(0.3)
+    assert cost(0.3) == cost(1.0)  # capped at SHORTFALL_REF_M
+    assert cost(0.3) - cost(0.0) == pytest.approx(1.0)  # at most w1 + w2 + w3 more
+    # the paper's raw form is eq. (7) as printed: no grading
+    raw = [StepCostInput(False, 0.0, 0.0, 0.25)]
+    assert episode_cost(raw, 6, form="paper") == pytest.approx(6 / 3)
+
+
+def test_falls_dominate_whatever_the_shortfall() -> None:
+    rng = np.random.default_rng(3)
+    completed = max(
+        episode_cost(_random_episode(rng, 6, False), 6, body_mass_kg=MASS_KG) for _ in range(500)
+    )
+    for _ in range(500):
+        steps = _random_episode(rng, 6, True)
+        last = steps[-1]
+        steps[-1] = StepCostInput(False, last.crutch_load_n, last.pitch_variance_deg2, 0.0)
+        assert episode_cost(steps, 6, body_mass_kg=MASS_KG) > completed

@@ -158,3 +158,23 @@ def test_metrics_are_json_ready() -> None:
 def test_bad_spec(kw: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         EpisodeSpec(**kw)
+
+
+def test_landing_shortfall() -> None:
+    from exogait.models.episode import LANDING_TOLERANCE_M, landing_shortfall
+
+    tol = LANDING_TOLERANCE_M
+    assert landing_shortfall(0.30, 0.15, 0.30) == 0.0
+    assert landing_shortfall(0.30 - tol, 0.15, 0.30) == 0.0
+    assert landing_shortfall(0.20, 0.15, 0.30) == pytest.approx(0.10 - tol)  # short
+    assert landing_shortfall(0.45, 0.15, 0.30) == pytest.approx(0.15 - tol)  # long
+    # a goal behind the stance foot: only just ahead of the stance foot is acceptable
+    assert landing_shortfall(0.05, 0.15, -0.10) == pytest.approx(0.10)
+    assert landing_shortfall(0.10, 0.15, -0.10) < landing_shortfall(0.05, 0.15, -0.10)
+
+
+def test_a_step_back_down_the_slope_is_not_stable() -> None:
+    result = walk(6.0, n=2, fixed=-0.04)
+    assert result.m == 0
+    assert result.steps[0].shortfall_m > 0
+    assert "behind the stance foot" in result.fall

@@ -12,7 +12,11 @@ step (m = 0, no comfort terms) looks cheaper than any gait that walks.
 - the crutch load is taken as a fraction of body weight, ``r_i / (M g)``, capped at 1;
 - the pitch variance as a fraction of ``PITCH_VARIANCE_REF_DEG2``, capped at 1;
 - every step not completed costs ``w1 + w2 + w3``: the fall weight plus the most that a completed
-  step can cost on each comfort term.
+  step can cost on each comfort term;
+- the step that failed costs up to as much again, in proportion to its shortfall: how far its
+  swing foot ended from an acceptable landing, relative to ``SHORTFALL_REF_M``. Without it,
+  every rollout that fails in the same step costs the same and PI^2 learns nothing from them
+  (eq. 10 gives them equal weight), so a start where all nearby gaits fail could never leave.
 A completed episode then costs at most ``w2 + w3``, and an episode that falls at least
 ``w1 + w2 + w3``, so with any w1 > 0 every gait that falls costs more than every gait that
 completes N steps.
@@ -62,13 +66,19 @@ class CostWeights:
         return cls(*(finite(f"w{i + 1}", p) for i, p in enumerate(parts)))
 
 
+SHORTFALL_REF_M: float = 0.3
+"""A failed step's shortfall (m) at which its extra fall cost is full: about a stride."""
+
+
 @dataclass(frozen=True)
 class StepCostInput:
-    """What eq. (7) needs of one step: stable or not, r_i (N) and Vp_i (deg^2)."""
+    """What eq. (7) needs of one step: stable or not, r_i (N), Vp_i (deg^2), and for a failed
+    step how far (m) its swing foot ended from an acceptable landing."""
 
     stable: bool
     crutch_load_n: float
     pitch_variance_deg2: float
+    shortfall_m: float = 0.0
 
 
 def _stable_prefix(steps: Sequence[StepCostInput], n_steps: int) -> int:
@@ -121,6 +131,9 @@ def step_costs(
     c = np.full(n, fall, dtype=float)
     if m > 0:
         c[:m] = (weights.w2 * r + weights.w3 * vp) / m
+    if form == "normalised" and m < len(steps):
+        shortfall = non_negative("shortfall_m", steps[m].shortfall_m)
+        c[m] = fall * (1.0 + min(shortfall / SHORTFALL_REF_M, 1.0))
     return c
 
 

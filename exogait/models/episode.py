@@ -3,9 +3,9 @@
 A fall is physics, never scripted (the brief's "stable step"): the trunk pitches or rolls past
 a limit, the pelvis sinks below a height limit, a body other than a foot or a crutch tip
 touches the ground, or the simulation diverges. A step is stable when it completes with no
-fall, the swing foot lands within ``LANDING_TOLERANCE_M`` of its goal and both feet are down
-at its end. The episode stops at the first step that is not stable; m is the number of stable
-steps before it.
+fall, the swing foot lands ahead of the stance foot (a step up the slope, not back down it)
+and within ``LANDING_TOLERANCE_M`` of its goal, and both feet are down at its end. The
+episode stops at the first step that is not stable; m is the number of stable steps before it.
 """
 
 from __future__ import annotations
@@ -90,6 +90,7 @@ class StepMetrics:
     h_m: float
     duration_s: float
     landing_error_m: float
+    shortfall_m: float
     swing_ground_contact_s: float
     failure: str | None = None
 
@@ -208,6 +209,20 @@ def standing_pose(heha: HEHA, data: mujoco.MjData) -> tuple[float, float]:
         data.ctrl[heha.actuator[f"reach_{side}"]] = reach
     mujoco.mj_forward(model, data)
     return pelvis
+
+
+def landing_shortfall(foot_x: float, stance_x: float, goal_x: float) -> float:
+    """How far (m) the swing foot ended from the nearest acceptable landing.
+
+    Acceptable is within ``LANDING_TOLERANCE_M`` of the goal and ahead of the stance foot; a
+    goal behind the stance foot leaves only "just ahead of the stance foot". Zero for a foot
+    in that zone. The cost uses it to grade a failed step (``cost.step_costs``).
+    """
+    low = max(goal_x - LANDING_TOLERANCE_M, stance_x)
+    high = max(goal_x + LANDING_TOLERANCE_M, low)
+    if low <= foot_x <= high and foot_x > stance_x:
+        return 0.0
+    return float(min(abs(foot_x - low), abs(foot_x - high)))
 
 
 class _Contacts:
@@ -346,15 +361,23 @@ def run_episode(
             swing_paths.append(plan.swing_path.x.copy())
         landing_error = float("nan")
         failure = fall
+        foot_x = s.ankle[plan.swing][0]
+        stance_x = controller.anchor[plan.stance][0]
         if fall is None:
-            goal_x = plan.goal_xz[0]
-            landing_error = abs(s.ankle[plan.swing][0] - goal_x)
+            landing_error = abs(foot_x - plan.goal_xz[0])
             # Contacts flicker at rest; a foot is down if it touched in the last 0.1 s.
             feet_down = all(data.time - last_touch[side] <= 0.1 for side in SIDES)
-            if landing_error > LANDING_TOLERANCE_M:
+            if foot_x <= stance_x:
+                failure = "swing foot landed behind the stance foot: no step up the slope"
+            elif landing_error > LANDING_TOLERANCE_M:
                 failure = f"swing foot landed {100 * landing_error:.1f} cm from its goal"
             elif not feet_down:
                 failure = "support not re-established"
+        shortfall = (
+            0.0
+            if failure is None
+            else landing_shortfall(foot_x, stance_x, stance_x + plan.goal.g_m)
+        )
         load = float(np.mean(loads)) if loads else 0.0
         steps.append(
             StepMetrics(
@@ -369,6 +392,7 @@ def run_episode(
                 h_m=plan.goal.h_m,
                 duration_s=float(data.time) - step_start,
                 landing_error_m=landing_error,
+                shortfall_m=shortfall,
                 swing_ground_contact_s=scuff_s,
                 failure=failure,
             )
@@ -380,7 +404,8 @@ def run_episode(
 
     m = sum(1 for _ in _stable_prefix(steps))
     cost_inputs = [
-        StepCostInput(st.stable, st.crutch_load_n, st.pitch_variance_deg2) for st in steps
+        StepCostInput(st.stable, st.crutch_load_n, st.pitch_variance_deg2, st.shortfall_m)
+        for st in steps
     ]
     costs = step_costs(cost_inputs, spec.n_steps, spec.weights, spec.cost_form, body_mass)
     motion = None

@@ -16,6 +16,8 @@ from exogait.models.episode import (
     run_episode,
     standing_pose,
 )
+from exogait.models.learning import LearnSpec
+from exogait.server.runner import EpisodePool, LearningJob
 
 
 def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
@@ -57,3 +59,34 @@ def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
     yield f"raw mj_step, same model and controls: {raw_rate:,.0f} steps/s"
     yield f"runner / raw: {runner_rate / raw_rate:.2f} (goal >= 0.5)"
     yield f"(timestep {model.opt.timestep * 1000:g} ms, controller every {CONTROL_PERIOD_STEPS})"
+
+
+def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
+    """Wall time of a whole learning job, and its parallel efficiency.
+
+    The ideal time is the mean one-episode time (measured serially in this run, on the same
+    kinds of episodes) x the job's episode count / workers; efficiency = ideal / actual.
+    """
+    with EpisodePool(workers) as pool:
+        pool.warm_up(spec.episode(spec.k0, spec.t0))
+        job = LearningJob(spec, pool)
+        start = time.perf_counter()
+        learner = job.run()
+        wall = time.perf_counter() - start
+        episodes = sum(1 + len(u.rollouts) for u in learner.history)
+        # Serial baseline: re-walk a sample of the job's own episodes in this process.
+        sample = [spec.episode(*u.theta) for u in learner.history]
+        sample += [spec.episode(r.k, r.t) for u in learner.history[:3] for r in u.rollouts]
+        start = time.perf_counter()
+        for episode in sample:
+            run_episode(episode)
+        one = (time.perf_counter() - start) / len(sample)
+    ideal = one * episodes / workers
+    yield (
+        f"job: {len(learner.history) - 1} updates x ({spec.n_rollouts} + 1) episodes of "
+        f"{spec.n_steps} steps on {spec.slope_deg:g} deg ({episodes} episodes), "
+        f"stopped: {learner.stop_reason}"
+    )
+    yield f"wall time: {wall:.1f} s on {workers} workers (goal <= 10 s)"
+    yield f"one episode, serial: {one * 1000:.0f} ms; ideal {ideal:.1f} s"
+    yield f"parallel efficiency: {ideal / wall:.0%} (goal >= 80%)"

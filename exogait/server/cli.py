@@ -18,6 +18,7 @@ from exogait.models import gait
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
 from exogait.models.heha import to_xml
+from exogait.models.learning import Learner
 from exogait.models.patient import Patient, Terrain
 
 app = typer.Typer(
@@ -46,6 +47,13 @@ OPTION_OF = {
     "height_m": "--patient-height",
     "seed": "--seed",
     "crutch_jitter_m": "--crutch-jitter",
+    "k0": "--k0",
+    "t0": "--t0",
+    "n_rollouts": "--rollouts",
+    "n_updates": "--updates",
+    "sigma": "--sigma",
+    "lam": "--lambda",
+    "workers": "--workers",
     "w1": "--weights",
     "w2": "--weights",
     "w3": "--weights",
@@ -211,6 +219,155 @@ def episode(
         print_episode(result)
 
 
+def parse_pair(option: str, text: str) -> tuple[float, float]:
+    """Two comma-separated numbers, e.g. ``--sigma 0.25,0.09``."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        fail(f"{option}: expected two numbers like 0.25,0.09, got {text!r}")
+    if len(values) != 2:
+        fail(f"{option}: expected two numbers like 0.25,0.09, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+HISTORY_COLUMNS = (
+    "update",
+    "k",
+    "t",
+    "cost",
+    "stable_steps",
+    "crutch_load_n",
+    "pitch_variance_deg2",
+    "step_length_m",
+    "k_next",
+    "t_next",
+)
+
+
+def history_rows(learner: Learner) -> list[tuple[object, ...]]:
+    """One row per update: the evaluated theta and the paper's Fig. 6 quantities."""
+    rows = []
+    for u in learner.history:
+        ev = u.evaluation
+        nxt = u.theta_next or (None, None)
+        rows.append(
+            (
+                u.index,
+                *u.theta,
+                ev.cost,
+                ev.m,
+                ev.crutch_load_n,
+                ev.pitch_variance_deg2,
+                ev.step_length_m,
+                *nxt,
+            )
+        )
+    return rows
+
+
+@app.command()
+def learn(
+    k0: Annotated[float, typer.Option("--k0", help="Starting k.")],
+    t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")],
+    slope: Slope = 12.0,
+    steps: Annotated[int, typer.Option("--steps", help="Steps N per episode.")] = 6,
+    rollouts: Annotated[int, typer.Option("--rollouts", help="Rollouts K per update.")] = 5,
+    updates: Annotated[int, typer.Option("--updates", help="Most updates.")] = 20,
+    sigma: Annotated[
+        str, typer.Option("--sigma", help="Exploration SD for k,t (decays 0.85 per update).")
+    ] = "0.25,0.09",
+    lam: Annotated[float, typer.Option("--lambda", help="PI^2 temperature, eq. (10).")] = 0.1,
+    weights: Annotated[
+        str, typer.Option("--weights", help="Cost weights w1,w2,w3 of eq. (7).")
+    ] = "0.3333333333333333,0.3333333333333333,0.3333333333333333",
+    patient_mass: PatientMass = 75.0,
+    patient_height: PatientHeight = 1.75,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the PI^2 exploration.")] = 0,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
+    ] = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the full history as JSON.")
+    ] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the history as CSV.")] = None,
+) -> None:
+    """Learn [k, t] by PI^2 over episodes (Table 1); the evaluation episode of every update."""
+    import csv
+    import sys
+
+    from exogait.models.learning import LearnSpec
+    from exogait.server.runner import EpisodePool, LearningJob
+
+    try:
+        spec = LearnSpec(
+            k0=k0,
+            t0=t0,
+            slope_deg=slope,
+            n_steps=steps,
+            n_rollouts=rollouts,
+            n_updates=updates,
+            sigma=parse_pair("--sigma", sigma),
+            lam=lam,
+            weights=CostWeights.parse(weights),
+            patient=Patient(mass_kg=patient_mass, height_m=patient_height),
+            seed=seed,
+        )
+        pool = EpisodePool(workers)
+    except ValueError as exc:
+        fail_on(exc)
+    if out is not None and out.is_dir():
+        fail(f"--out: {out} is a directory")
+    show_bar = sys.stderr.isatty() and not as_json
+    with (
+        pool,
+        typer.progressbar(
+            length=updates + 1, label="PI^2 updates", file=sys.stderr, hidden=not show_bar
+        ) as bar,
+    ):
+
+        def progress(event) -> None:
+            bar.update(1)
+            if not show_bar and not as_json:
+                typer.echo(
+                    f"update {event.index:>2}: k={event.theta[0]:.3f} t={event.theta[1]:.3f}"
+                    f" cost={event.cost:.4f} m={event.m}/{event.n_steps}"
+                    f" elapsed {event.elapsed_s:.0f} s",
+                    err=True,
+                )
+
+        learner = LearningJob(spec, pool, on_update=progress).run()
+    rows = history_rows(learner)
+    if out is not None:
+        try:
+            with out.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(HISTORY_COLUMNS)
+                writer.writerows(rows)
+        except OSError as exc:
+            fail(f"--out: cannot write {out}: {exc.strerror}")
+    if as_json:
+        payload = {
+            "spec": spec.to_dict(),
+            "stop_reason": learner.stop_reason,
+            "theta": learner.history[-1].theta,
+            "history": [u.to_dict() for u in learner.history],
+        }
+        typer.echo(json.dumps(payload))
+        return
+    last = learner.history[-1]
+    typer.echo(f"{'update':>6} {'k':>7} {'t':>7} {'cost':>8} {'m':>3} {'crutch N':>9} {'g m':>6}")
+    for r in rows:
+        load = "-" if r[5] is None else f"{r[5]:.1f}"
+        g = "-" if r[7] is None else f"{r[7]:.3f}"
+        typer.echo(f"{r[0]:>6} {r[1]:>7.3f} {r[2]:>7.3f} {r[3]:>8.4f} {r[4]:>3} {load:>9} {g:>6}")
+    typer.echo(
+        f"stopped: {learner.stop_reason} after {len(learner.history) - 1} updates; "
+        f"learned [k, t] = [{last.theta[0]:.3f}, {last.theta[1]:.3f}], "
+        f"m = {last.evaluation.m}/{steps}, cost {last.evaluation.cost:.4f}"
+    )
+
+
 @bench_app.command("episode")
 def bench_episode(
     slope: Slope = 12.0,
@@ -233,3 +390,27 @@ def bench_episode(
 def main() -> None:
     """Console-script entry point."""
     app()
+
+
+@bench_app.command("learn")
+def bench_learn(
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
+    ] = None,
+    k0: Annotated[float, typer.Option("--k0", help="Starting k.")] = 2.0,
+    t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")] = 0.1,
+) -> None:
+    """Wall time of the paper's learning job (20 updates x (5 + 1) episodes, N = 6)."""
+    from exogait.models.learning import LearnSpec
+    from exogait.server.bench import bench_learn as run_bench
+    from exogait.server.runner import default_workers
+
+    n = default_workers() if workers is None else workers
+    if n < 1:
+        fail("--workers must be >= 1")
+    try:
+        spec = LearnSpec(k0=k0, t0=t0)
+    except ValueError as exc:
+        fail_on(exc)
+    for line in run_bench(spec, n):
+        typer.echo(line)

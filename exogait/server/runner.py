@@ -1,0 +1,178 @@
+"""The one learning-job runner, shared by the CLI, the REST API and the live view.
+
+``EpisodePool`` walks batches of episodes on worker processes (all cores by default; in the
+calling process for one worker). ``LearningJob`` drives a ``models.learning.Learner`` with it:
+one batch per update (the evaluation and the K rollouts run together), an ``UpdateEvent`` to
+every subscriber after each update, a checkpoint after each update, cancel between updates and
+resume from a checkpoint. Results are gathered in batch order, so a job's history does not
+depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
+from exogait.models.learning import Learner, LearnSpec, UpdateRecord
+
+
+def default_workers() -> int:
+    """Worker processes for a pool: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _walk(spec: EpisodeSpec) -> EpisodeResult:
+    return run_episode(spec)
+
+
+class EpisodePool:
+    """Walks episodes on ``workers`` processes; ``workers == 1`` walks them in this process."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        workers = default_workers() if workers is None else workers
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        self.workers = workers
+        self._executor: ProcessPoolExecutor | None = None
+        if workers > 1:
+            # spawn, not fork: the API server has threads, and a forked child of a threaded
+            # process can inherit a held lock.
+            self._executor = ProcessPoolExecutor(
+                max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+            )
+
+    def walk(self, specs: list[EpisodeSpec]) -> list[EpisodeResult]:
+        """Walk every spec; the results come back in the order of ``specs``."""
+        if self._executor is None:
+            return [run_episode(s) for s in specs]
+        return list(self._executor.map(_walk, specs))
+
+    def warm_up(self, spec: EpisodeSpec) -> None:
+        """Start every worker and let each compile the model once (not part of any timing)."""
+        self.walk([spec] * self.workers)
+
+    def close(self) -> None:
+        if self._executor is not None:
+            self._executor.shutdown(cancel_futures=True)
+            self._executor = None
+
+    def __enter__(self) -> EpisodePool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class UpdateEvent:
+    """Progress of a learning job after one update (or its end)."""
+
+    index: int
+    n_updates: int
+    theta: tuple[float, float]
+    theta_next: tuple[float, float] | None
+    cost: float
+    m: int
+    n_steps: int
+    crutch_load_n: float | None
+    pitch_variance_deg2: float | None
+    step_length_m: float | None
+    elapsed_s: float
+    eta_s: float | None
+    done: bool
+    stop_reason: str | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class Cancelled(Exception):
+    """The job was cancelled; its last checkpoint is the state to resume from."""
+
+
+class LearningJob:
+    """One PI^2 learning job over episodes (see the module docstring)."""
+
+    def __init__(
+        self,
+        spec: LearnSpec,
+        pool: EpisodePool,
+        checkpoint: dict[str, Any] | None = None,
+        on_update: Callable[[UpdateEvent], None] | None = None,
+        on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
+        self.learner = Learner.from_state_dict(checkpoint) if checkpoint else Learner(spec)
+        if checkpoint and self.learner.spec != spec:
+            raise ValueError("checkpoint belongs to a different learning spec")
+        self.spec = spec
+        self.pool = pool
+        self._subscribers: list[Callable[[UpdateEvent], None]] = [on_update] if on_update else []
+        self._on_checkpoint = on_checkpoint
+        self._cancel = threading.Event()
+        self._lock = threading.Lock()
+
+    def subscribe(self, callback: Callable[[UpdateEvent], None]) -> None:
+        """Call ``callback`` with every later ``UpdateEvent``."""
+        with self._lock:
+            self._subscribers.append(callback)
+
+    def cancel(self) -> None:
+        """Stop after the update in progress (within one update)."""
+        self._cancel.set()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancel.is_set()
+
+    def run(self) -> Learner:
+        """Run to the end (converged or update limit); raises ``Cancelled`` if cancelled."""
+        learner = self.learner
+        start = time.perf_counter()
+        done_here = 0
+        while not learner.done:
+            if self._cancel.is_set():
+                raise Cancelled()
+            record = learner.tell(self.pool.walk(learner.next_batch()))
+            done_here += 1
+            if self._on_checkpoint is not None:
+                self._on_checkpoint(learner.state_dict())
+            elapsed = time.perf_counter() - start
+            remaining = self.spec.n_updates + 1 - len(learner.history)
+            eta = None if learner.done else elapsed / done_here * max(remaining, 0)
+            self._emit(self._event(record, elapsed, eta))
+        return learner
+
+    def _event(self, record: UpdateRecord, elapsed: float, eta: float | None) -> UpdateEvent:
+        ev = record.evaluation
+        return UpdateEvent(
+            index=record.index,
+            n_updates=self.spec.n_updates,
+            theta=record.theta,
+            theta_next=record.theta_next,
+            cost=ev.cost,
+            m=ev.m,
+            n_steps=self.spec.n_steps,
+            crutch_load_n=ev.crutch_load_n,
+            pitch_variance_deg2=ev.pitch_variance_deg2,
+            step_length_m=ev.step_length_m,
+            elapsed_s=elapsed,
+            eta_s=eta,
+            done=self.learner.done,
+            stop_reason=self.learner.stop_reason,
+        )
+
+    def _emit(self, event: UpdateEvent) -> None:
+        with self._lock:
+            subscribers = list(self._subscribers)
+        for callback in subscribers:
+            callback(event)

@@ -1,0 +1,139 @@
+"""Learning jobs: PI^2 over real episodes, parallel rollouts, cancel and resume."""
+
+import json
+import threading
+from functools import cache
+
+import pytest
+
+from exogait.models.learning import Learner, LearnSpec, UpdateRecord
+from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
+
+# A small job: short episodes, few rollouts and updates, on a gentle slope.
+SMALL = LearnSpec(k0=2.0, t0=0.1, slope_deg=6.0, n_steps=2, n_rollouts=3, n_updates=3, seed=5)
+PAPER_STARTS = [(2.0, 0.1), (1.74, 0.0), (1.23, -0.2), (1.0, 0.3)]
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with EpisodePool(2) as p:
+        yield p
+
+
+def history(learner: Learner) -> list[dict]:
+    return [u.to_dict() for u in learner.history]
+
+
+@cache
+def small_uninterrupted() -> tuple[dict, ...]:
+    return tuple(history(LearningJob(SMALL, EpisodePool(1)).run()))
+
+
+def test_worker_count_does_not_change_the_history(pool: EpisodePool) -> None:
+    two = history(LearningJob(SMALL, pool).run())
+    assert two == list(small_uninterrupted())
+    assert len(two) == SMALL.n_updates + 1  # every update, plus the final evaluation
+
+
+def test_events_per_update(pool: EpisodePool) -> None:
+    events: list[UpdateEvent] = []
+    learner = LearningJob(SMALL, pool, on_update=events.append).run()
+    assert [e.index for e in events] == list(range(len(learner.history)))
+    assert events[-1].done and not any(e.done for e in events[:-1])
+    assert events[-1].stop_reason in {"converged", "update limit"}
+    assert all(e.elapsed_s > 0 for e in events)
+    assert all(e.eta_s is not None and e.eta_s >= 0 for e in events[:-1])
+    json.dumps([e.to_dict() for e in events])
+
+
+def test_cancel_within_one_update_then_resume_matches_uninterrupted(pool: EpisodePool) -> None:
+    checkpoints: list[dict] = []
+    job = LearningJob(SMALL, pool, on_checkpoint=checkpoints.append)
+    seen = threading.Event()
+
+    def on_update(event: UpdateEvent) -> None:
+        if event.index == 0:
+            job.cancel()
+            seen.set()
+
+    job.subscribe(on_update)
+    with pytest.raises(Cancelled):
+        job.run()
+    assert seen.is_set()
+    # cancelled right after update 0: no further update ran
+    assert len(job.learner.history) == 1 and len(checkpoints) == 1
+    state = json.loads(json.dumps(checkpoints[-1]))  # survives storage as JSON
+    resumed = LearningJob(SMALL, pool, checkpoint=state).run()
+    assert history(resumed) == list(small_uninterrupted())
+
+
+def test_checkpoint_from_another_spec_is_refused(pool: EpisodePool) -> None:
+    learner = Learner(SMALL)
+    other = LearnSpec(k0=1.9, t0=0.1, slope_deg=6.0, n_steps=2, n_rollouts=3, n_updates=3)
+    with pytest.raises(ValueError, match="different learning spec"):
+        LearningJob(other, pool, checkpoint=learner.state_dict())
+
+
+def test_update_record_round_trip() -> None:
+    record = LearningJob(SMALL, EpisodePool(1)).run().history[0]
+    assert UpdateRecord.from_dict(json.loads(json.dumps(record.to_dict()))) == record
+    assert LearnSpec.from_dict(json.loads(json.dumps(SMALL.to_dict()))) == SMALL
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"n_rollouts": 1}, "n_rollouts"),
+        ({"lam": 0.0}, "lam"),
+        ({"lam": -1.0}, "lam"),
+        ({"sigma": (-0.1, 0.1)}, "sigma"),
+        ({"n_updates": 0}, "n_updates"),
+        ({"k0": 5.0}, "k0"),
+        ({"t0": -0.9}, "t0"),
+        ({"t0": float("nan")}, "t0"),
+        ({"slope_deg": 30.0}, "slope_deg"),
+        ({"n_steps": 0}, "n_steps"),
+    ],
+)
+def test_bad_spec(kw: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        LearnSpec(**kw)
+
+
+def test_bad_worker_count() -> None:
+    with pytest.raises(ValueError, match="workers"):
+        EpisodePool(0)
+
+
+@pytest.fixture(scope="module")
+def paper_runs(pool: EpisodePool) -> dict[tuple[float, float], Learner]:
+    """The paper's Table 2 setting: 12 deg, N = 6, K = 5, up to 20 updates, from each start."""
+    return {s: LearningJob(LearnSpec(k0=s[0], t0=s[1]), pool).run() for s in PAPER_STARTS}
+
+
+def test_every_paper_start_learns_a_stable_gait(paper_runs) -> None:
+    best = min(
+        u.evaluation.cost
+        for learner in paper_runs.values()
+        for u in learner.history
+        if u.evaluation.m == 6
+    )
+    for start, learner in paper_runs.items():
+        assert len(learner.history) <= 21
+        final = learner.history[-1].evaluation
+        assert final.m == 6, start
+        assert final.cost <= 1.05 * best, (start, final.cost, best)
+
+
+def test_learned_step_lengths_agree(paper_runs) -> None:
+    lengths = [learner.history[-1].evaluation.step_length_m for learner in paper_runs.values()]
+    assert max(lengths) - min(lengths) <= 0.02, lengths
+
+
+def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
+    """Only [2, 0.1] walks all 6 steps at the start; the other three starts fall (README)."""
+    first = paper_runs[(2.0, 0.1)].history
+    assert first[0].evaluation.m == 6
+    assert first[-1].evaluation.crutch_load_n < first[0].evaluation.crutch_load_n
+    for start in PAPER_STARTS[1:]:
+        assert paper_runs[start].history[0].evaluation.m < 6
