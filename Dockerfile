@@ -17,4 +17,5 @@ USER 10001
 WORKDIR /home/exogait
 # 8000: REST API; 8080: live view (viser).
 EXPOSE 8000 8080
-CMD ["exogait", "--help"]
+ENV EXOGAIT_DATABASE_URL=sqlite:////home/exogait/data/exogait.sqlite3
+CMD ["exogait", "serve", "--host", "0.0.0.0", "--port", "8000"]

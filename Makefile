@@ -24,9 +24,10 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
-# The REST API and live view are later issues; until then this says so and starts nothing.
+# The REST API on 127.0.0.1:8000 with the embedded SQLite database (the live view is a later
+# issue). Set EXOGAIT_DATABASE_URL for PostgreSQL.
 serve: install
-	@echo "exogait: the REST API and live view are not built yet (README, Status); nothing started."
+	$(BIN)/exogait serve
 
 lint: install-test
 	$(BIN)/ruff check .

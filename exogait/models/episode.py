@@ -44,7 +44,7 @@ MID_SWING = (0.25, 0.75)
 end, but a foot that touches the ground between these scuffs."""
 SETTLE_S = 0.6
 RECORD_EVERY_TICKS = 2
-"""Record the motion every 2 control ticks: 50 Hz."""
+"""Record the motion every 2 control ticks (50 Hz) unless a spec asks otherwise."""
 GRAVITY = 9.81
 
 
@@ -63,6 +63,7 @@ class EpisodeSpec:
     seed: int = 0
     crutch_jitter_m: float = 0.0
     record: bool = True
+    record_every_ticks: int = RECORD_EVERY_TICKS
 
     def __post_init__(self) -> None:
         finite("k", self.k)
@@ -73,6 +74,7 @@ class EpisodeSpec:
             finite("fixed_step_m", self.fixed_step_m)
         integer_at_least("seed", self.seed, 0)
         non_negative("crutch_jitter_m", self.crutch_jitter_m)
+        integer_at_least("record_every_ticks", self.record_every_ticks, 1)
 
 
 @dataclass(frozen=True)
@@ -343,7 +345,7 @@ def run_episode(
                 and heha.foot_geoms[plan.swing] in touching
             ):
                 scuff_s += dt
-            if spec.record and tick_index % RECORD_EVERY_TICKS == 0:
+            if spec.record and tick_index % spec.record_every_ticks == 0:
                 frames_t.append(float(data.time) - t0)
                 frames_q.append(data.qpos.copy())
                 frames_phase.append(int(controller.phase))

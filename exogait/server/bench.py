@@ -90,3 +90,85 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
     yield f"wall time: {wall:.1f} s on {workers} workers (goal <= 10 s)"
     yield f"one episode, serial: {one * 1000:.0f} ms; ideal {ideal:.1f} s"
     yield f"parallel efficiency: {ideal / wall:.0%} (goal >= 80%)"
+
+
+def bench_api(seconds: float = 10.0, clients: int = 4) -> Iterator[str]:
+    """Latency of ``GET /api/v1/patients`` while a learning job runs, and episode throughput.
+
+    Starts ``exogait serve`` as its own process on a fresh SQLite database in a temporary
+    directory, on a free port of 127.0.0.1, and talks to it over real HTTP.
+    """
+    import socket
+    import subprocess
+    import sys
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+    from pathlib import Path
+
+    import httpx
+
+    from exogait.sessions import open_database
+    from exogait.sessions import users as user_store
+
+    exe = str(Path(sys.executable).with_name("exogait"))
+    with tempfile.TemporaryDirectory() as tmp:
+        db_url = f"sqlite:///{Path(tmp) / 'bench.sqlite3'}"
+        db = open_database(db_url)
+        _, token = user_store.create_user(db, "bench", "clinician")
+        db.close()
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        proc = subprocess.Popen(
+            [exe, "serve", "--port", str(port), "--db", db_url],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        base = f"http://127.0.0.1:{port}"
+        headers = {"Authorization": f"Bearer {token}"}
+        try:
+            for _ in range(300):
+                try:
+                    httpx.get(f"{base}/health", timeout=1)
+                    break
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+            with httpx.Client(base_url=base, headers=headers, timeout=60) as c:
+                pid = c.post(
+                    "/api/v1/patients", json={"code": "B1", "mass_kg": 75, "height_m": 1.75}
+                ).json()["id"]
+                c.post(
+                    "/api/v1/jobs",
+                    json={"patient_id": pid, "k0": 2.0, "t0": 0.1, "n_updates": 50},
+                )
+                latencies = []
+                end = time.perf_counter() + seconds
+                while time.perf_counter() < end:
+                    start = time.perf_counter()
+                    c.get("/api/v1/patients").raise_for_status()
+                    latencies.append(time.perf_counter() - start)
+                    time.sleep(0.02)
+                job_id = c.get("/api/v1/jobs").json()[0]["id"]
+                c.post(f"/api/v1/jobs/{job_id}/cancel")
+
+            def episodes(_: int) -> int:
+                done = 0
+                with httpx.Client(base_url=base, headers=headers, timeout=120) as cl:
+                    stop = time.perf_counter() + seconds
+                    while time.perf_counter() < stop:
+                        cl.post("/api/v1/episodes", json={"n_steps": 6}).raise_for_status()
+                        done += 1
+                return done
+
+            time.sleep(2)  # let the cancelled job stop
+            start = time.perf_counter()
+            with ThreadPoolExecutor(clients) as ex:
+                total = sum(ex.map(episodes, range(clients)))
+            rate = total / (time.perf_counter() - start)
+        finally:
+            proc.terminate()
+            proc.wait(timeout=30)
+    lat = np.array(latencies) * 1000
+    yield f"GET /api/v1/patients while a learning job runs: {len(lat)} requests"
+    yield f"  p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms"
+    yield f"POST /api/v1/episodes (6 steps) with {clients} concurrent clients: {rate:.2f} /s"

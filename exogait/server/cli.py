@@ -368,6 +368,109 @@ def learn(
     )
 
 
+users_app = typer.Typer(
+    help="Clinician and admin accounts and their API tokens.", no_args_is_help=True
+)
+app.add_typer(users_app, name="users")
+
+DbOption = Annotated[
+    str | None,
+    typer.Option(
+        "--db",
+        help="Database URL or SQLite file (default: $EXOGAIT_DATABASE_URL, else "
+        "~/.local/share/exogait/exogait.sqlite3).",
+    ),
+]
+
+
+def open_db(db: str | None):
+    """The database, migrated; a bad URL or an unreachable server is a one-line error."""
+    from sqlalchemy.exc import OperationalError
+
+    from exogait.sessions import SessionsError, open_database
+
+    try:
+        return open_database(db)
+    except SessionsError as exc:
+        fail(f"--db: {exc}")
+    except OperationalError as exc:
+        fail(f"--db: cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
+
+
+@users_app.command("add")
+def users_add(
+    name: Annotated[str, typer.Argument(help="User name.")],
+    role: Annotated[str, typer.Option("--role", help="clinician or admin.")] = "clinician",
+    db: DbOption = None,
+) -> None:
+    """Create a user and print their API token once (only its hash is stored)."""
+    from exogait.sessions import SessionsError
+    from exogait.sessions import users as user_store
+
+    database = open_db(db)
+    try:
+        user, token = user_store.create_user(database, name, role)
+    except SessionsError as exc:
+        fail(str(exc))
+    finally:
+        database.close()
+    typer.echo(f"created {user.role} {user.name!r}; API token (shown once, keep it safe):")
+    typer.echo(token)
+
+
+@users_app.command("revoke")
+def users_revoke(
+    name: Annotated[str, typer.Argument(help="User name.")], db: DbOption = None
+) -> None:
+    """Revoke a user's API token: it stops working at once."""
+    from exogait.sessions import SessionsError
+    from exogait.sessions import users as user_store
+
+    database = open_db(db)
+    try:
+        user_store.revoke_token(database, name)
+    except SessionsError as exc:
+        fail(str(exc))
+    finally:
+        database.close()
+    typer.echo(f"revoked the token of {name!r}")
+
+
+@app.command()
+def serve(
+    host: Annotated[str, typer.Option("--host", help="Address to listen on.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", help="Port of the REST API.")] = 8000,
+    db: DbOption = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Worker processes for learning jobs.")
+    ] = None,
+    queue_size: Annotated[
+        int, typer.Option("--queue-size", help="Learning jobs that may wait; more answer 429.")
+    ] = 8,
+) -> None:
+    """Start the REST API (and its learning-job runner) on the SQLite default database."""
+    import uvicorn
+
+    from exogait.server.app import create_app
+
+    if not 0 < port < 65536:
+        fail(f"--port must be in 1-65535, got {port}")
+    if workers is not None and workers < 1:
+        fail(f"--workers must be >= 1, got {workers}")
+    if queue_size < 1:
+        fail(f"--queue-size must be >= 1, got {queue_size}")
+    database = open_db(db)  # fail fast, before the server starts
+    url = database.url
+    database.close()
+    shown = "localhost" if host in ("127.0.0.1", "0.0.0.0") else host
+    typer.echo(f"exogait {__version__}: database {url}")
+    typer.echo(f"REST API     http://{shown}:{port}/api/v1")
+    typer.echo(f"API docs     http://{shown}:{port}/docs")
+    typer.echo("Create a user with: exogait users add NAME --role clinician")
+    app = create_app(url, workers=workers, queue_size=queue_size)
+    uvicorn.run(app, host=host, port=port, log_level="warning")
+
+
 @bench_app.command("episode")
 def bench_episode(
     slope: Slope = 12.0,
@@ -413,4 +516,20 @@ def bench_learn(
     except ValueError as exc:
         fail_on(exc)
     for line in run_bench(spec, n):
+        typer.echo(line)
+
+
+@bench_app.command("api")
+def bench_api(
+    seconds: Annotated[float, typer.Option("--seconds", help="Length of each phase.")] = 10.0,
+    clients: Annotated[int, typer.Option("--clients", help="Concurrent episode clients.")] = 4,
+) -> None:
+    """API latency while a job runs, and episodes per second over HTTP."""
+    from exogait.server.bench import bench_api as run_bench
+
+    if not 0 < seconds <= 600:
+        fail("--seconds must be in (0, 600]")
+    if clients < 1:
+        fail("--clients must be >= 1")
+    for line in run_bench(seconds, clients):
         typer.echo(line)

@@ -1,1 +1,32 @@
-"""Persistence: patients, versioned parameter profiles, learning jobs and episodes."""
+"""Persistence: users, patients, versioned parameter profiles, learning jobs and episodes.
+
+SQLAlchemy 2 over SQLite (the embedded default, WAL mode) or PostgreSQL, with Alembic
+migrations shipped in ``migrations/`` and applied by :func:`open_database`. Every write function
+commits before it returns. Functions return detached snapshots of rows (``tables.py``);
+change rows only through the functions of ``users``, ``patients``, ``profiles``, ``jobs``,
+``episodes``. This package imports ``exogait.models`` only, never ``server`` or ``web``.
+"""
+
+from exogait.sessions.db import (
+    DEFAULT_SQLITE_PATH,
+    ENV_VAR,
+    Database,
+    migrate,
+    open_database,
+    resolve_url,
+)
+from exogait.sessions.errors import Conflict, Forbidden, Invalid, NotFound, SessionsError
+
+__all__ = [
+    "DEFAULT_SQLITE_PATH",
+    "ENV_VAR",
+    "Conflict",
+    "Database",
+    "Forbidden",
+    "Invalid",
+    "NotFound",
+    "SessionsError",
+    "migrate",
+    "open_database",
+    "resolve_url",
+]

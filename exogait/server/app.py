@@ -1,0 +1,494 @@
+"""The REST API (FastAPI) under ``/api/v1``: patients, profiles, episodes, learning jobs.
+
+Everything but ``/health`` needs ``Authorization: Bearer <token>``. A clinician sees only
+their own patients, profiles, jobs and episodes (another's answer 404); an admin sees all.
+Simulation never runs on the event loop: episodes run in a thread pool with a time limit,
+learning jobs in the shared ``JobQueue``. Storage errors map to 404 / 409 / 422; anything
+unexpected is logged and answered 500 with a short message, never a stack trace.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import io
+import json
+import logging
+import queue
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+from fastapi import Depends, FastAPI, HTTPException, Query, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response, StreamingResponse
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.concurrency import run_in_threadpool
+
+from exogait import __version__
+from exogait.models.cost import CostWeights
+from exogait.models.episode import EpisodeSpec, run_episode
+from exogait.models.learning import LearnSpec
+from exogait.models.patient import Patient as Body
+from exogait.models.trajectory import JOINTS, gait_cycle
+from exogait.server import schemas
+from exogait.server.jobs import JobQueue, QueueFull
+from exogait.sessions import Conflict, Database, Forbidden, Invalid, NotFound, open_database
+from exogait.sessions import episodes as episode_store
+from exogait.sessions import jobs as job_store
+from exogait.sessions import patients as patient_store
+from exogait.sessions import profiles as profile_store
+from exogait.sessions import users as user_store
+from exogait.sessions.tables import User
+
+log = logging.getLogger("exogait.api")
+
+EPISODE_TIMEOUT_S = 60.0
+RETRY_AFTER_S = 30
+
+
+@dataclass
+class DatabaseJobStore:
+    """The job queue's record keeper, over ``sessions.jobs``."""
+
+    db: Database
+
+    def started(self, job_id: int) -> None:
+        job_store.set_status(self.db, job_id, "running")
+
+    def updated(self, job_id: int, update: dict[str, Any], checkpoint: dict[str, Any]) -> None:
+        job_store.append_update(self.db, job_id, update, checkpoint)
+
+    def finished(
+        self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
+    ) -> None:
+        job_store.set_status(self.db, job_id, status, result=result, error=error)
+
+
+class State:
+    """What the app holds while it runs."""
+
+    def __init__(self, db_url: str | None, workers: int | None, queue_size: int) -> None:
+        self.db = open_database(db_url)  # applies the migrations
+        self.interrupted = job_store.mark_interrupted_on_startup(self.db)
+        self.jobs = JobQueue(DatabaseJobStore(self.db), workers=workers, maxsize=queue_size)
+
+    def close(self) -> None:
+        self.jobs.close()
+        self.db.close()
+
+
+bearer = HTTPBearer(auto_error=False)
+
+
+def get_state(request: Request) -> State:
+    return request.app.state.exogait
+
+
+StateDep = Annotated[State, Depends(get_state)]
+
+
+def current_user(
+    st: StateDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
+) -> User:
+    """The user behind the bearer token; 401 without a valid one."""
+    if credentials is None or credentials.scheme.lower() != "bearer":
+        raise HTTPException(401, "missing bearer token", {"WWW-Authenticate": "Bearer"})
+    user = user_store.authenticate(st.db, credentials.credentials)
+    if user is None:
+        raise HTTPException(401, "invalid or revoked token", {"WWW-Authenticate": "Bearer"})
+    return user
+
+
+UserDep = Annotated[User, Depends(current_user)]
+
+
+def create_app(
+    db_url: str | None = None, workers: int | None = None, queue_size: int = 8
+) -> FastAPI:
+    """The API app; the database is opened (and migrated) when the app starts."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.exogait = State(db_url, workers, queue_size)
+        if app.state.exogait.interrupted:
+            log.warning("jobs interrupted by a restart: %s", app.state.exogait.interrupted)
+        try:
+            yield
+        finally:
+            app.state.exogait.close()
+
+    app = FastAPI(
+        title="exogait",
+        version=__version__,
+        description="Adaptive uphill gait for a crutch-assisted lower-limb exoskeleton.",
+        lifespan=lifespan,
+    )
+
+    @app.exception_handler(NotFound)
+    async def not_found(_: Request, exc: NotFound) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=404)
+
+    @app.exception_handler(Conflict)
+    async def conflict(_: Request, exc: Conflict) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    @app.exception_handler(Forbidden)
+    async def forbidden(_: Request, exc: Forbidden) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=403)
+
+    @app.exception_handler(Invalid)
+    async def invalid(_: Request, exc: Invalid) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=422)
+
+    @app.exception_handler(RequestValidationError)
+    async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [
+            {
+                "field": ".".join(str(p) for p in e["loc"] if p != "body"),
+                "message": e["msg"],
+                "type": e["type"],
+            }
+            for e in exc.errors()
+        ]
+        return JSONResponse({"detail": errors}, status_code=422)
+
+    @app.exception_handler(Exception)
+    async def unexpected(_: Request, exc: Exception) -> JSONResponse:
+        log.exception("unexpected error")
+        return JSONResponse({"detail": "internal error; it has been logged"}, status_code=500)
+
+    @app.get("/health")
+    async def health() -> dict[str, str]:
+        return {"status": "ok", "version": __version__}
+
+    api = "/api/v1"
+
+    # -- patients ----------------------------------------------------------------------------
+
+    def patient_out(p: Any) -> schemas.PatientOut:
+        return schemas.PatientOut.model_validate(p)
+
+    def require_patient(st: State, user: User, patient_id: int) -> Any:
+        patient = patient_store.get_patient(st.db, user, patient_id)
+        if patient is None:
+            raise HTTPException(404, f"patient {patient_id} not found")
+        return patient
+
+    @app.post(f"{api}/patients", status_code=201)
+    async def create_patient(
+        body: schemas.PatientCreate, st: StateDep, user: UserDep
+    ) -> schemas.PatientOut:
+        p = await run_in_threadpool(patient_store.create_patient, st.db, user, **body.model_dump())
+        return patient_out(p)
+
+    @app.get(f"{api}/patients")
+    async def list_patients(st: StateDep, user: UserDep) -> list[schemas.PatientOut]:
+        rows = await run_in_threadpool(patient_store.list_patients, st.db, user)
+        return [patient_out(p) for p in rows]
+
+    @app.get(f"{api}/patients/{{patient_id}}")
+    async def get_patient(patient_id: int, st: StateDep, user: UserDep) -> schemas.PatientOut:
+        return patient_out(await run_in_threadpool(require_patient, st, user, patient_id))
+
+    @app.patch(f"{api}/patients/{{patient_id}}")
+    async def update_patient(
+        patient_id: int, body: schemas.PatientUpdate, st: StateDep, user: UserDep
+    ) -> schemas.PatientOut:
+        changes = body.model_dump(exclude_unset=True)
+        await run_in_threadpool(require_patient, st, user, patient_id)
+        p = await run_in_threadpool(
+            patient_store.update_patient, st.db, user, patient_id, **changes
+        )
+        return patient_out(p)
+
+    @app.delete(f"{api}/patients/{{patient_id}}", status_code=204)
+    async def delete_patient(patient_id: int, st: StateDep, user: UserDep) -> Response:
+        await run_in_threadpool(require_patient, st, user, patient_id)
+        await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
+        return Response(status_code=204)
+
+    # -- profiles ----------------------------------------------------------------------------
+
+    def profile_out(p: Any) -> schemas.ProfileOut:
+        return schemas.ProfileOut(
+            id=p.id,
+            patient_id=p.patient_id,
+            version=p.version,
+            k=p.k,
+            t=p.t,
+            slope_deg=p.slope_deg,
+            weights={"w1": p.w1, "w2": p.w2, "w3": p.w3},
+            gait=p.gait,
+            job_id=p.job_id,
+            created_by=p.created_by,
+            created_at=p.created_at,
+            is_active=p.is_active,
+        )
+
+    @app.post(f"{api}/patients/{{patient_id}}/profiles", status_code=201)
+    async def create_profile(
+        patient_id: int, body: schemas.ProfileCreate, st: StateDep, user: UserDep
+    ) -> schemas.ProfileOut:
+        await run_in_threadpool(require_patient, st, user, patient_id)
+        p = await run_in_threadpool(
+            lambda: profile_store.create_version(
+                st.db,
+                user,
+                patient_id,
+                k=body.k,
+                t=body.t,
+                slope_deg=body.slope_deg,
+                weights=CostWeights(**body.weights.model_dump()),
+                gait=body.gait.model_dump(),
+                activate=body.activate,
+            )
+        )
+        return profile_out(p)
+
+    @app.get(f"{api}/patients/{{patient_id}}/profiles")
+    async def list_profiles(
+        patient_id: int, st: StateDep, user: UserDep
+    ) -> list[schemas.ProfileOut]:
+        await run_in_threadpool(require_patient, st, user, patient_id)
+        rows = await run_in_threadpool(profile_store.list_versions, st.db, user, patient_id)
+        return [profile_out(p) for p in rows]
+
+    @app.get(f"{api}/patients/{{patient_id}}/profiles/{{version}}")
+    async def get_profile_version(
+        patient_id: int, version: int, st: StateDep, user: UserDep
+    ) -> schemas.ProfileOut:
+        await run_in_threadpool(require_patient, st, user, patient_id)
+        p = await run_in_threadpool(profile_store.get_version, st.db, user, patient_id, version)
+        if p is None:
+            raise HTTPException(404, f"profile version {version} not found")
+        return profile_out(p)
+
+    @app.post(f"{api}/patients/{{patient_id}}/profiles/{{version}}/activate")
+    async def activate_profile(
+        patient_id: int, version: int, st: StateDep, user: UserDep
+    ) -> schemas.ProfileOut:
+        await run_in_threadpool(require_patient, st, user, patient_id)
+        p = await run_in_threadpool(profile_store.activate, st.db, user, patient_id, version)
+        return profile_out(p)
+
+    @app.get(f"{api}/profiles/{{profile_id}}/trajectory")
+    async def profile_trajectory(
+        profile_id: int,
+        st: StateDep,
+        user: UserDep,
+        format: Annotated[Literal["csv", "json"], Query()] = "json",
+    ) -> Response:
+        profile = await run_in_threadpool(profile_store.get_profile, st.db, user, profile_id)
+        if profile is None:
+            raise HTTPException(404, f"profile {profile_id} not found")
+        patient = await run_in_threadpool(require_patient, st, user, profile.patient_id)
+        spec = EpisodeSpec(
+            k=profile.k,
+            t=profile.t,
+            slope_deg=profile.slope_deg,
+            n_steps=2,
+            fixed_step_m=profile.gait.get("fixed_step_m"),
+            patient=patient.body(),
+        )
+        cycle = await asyncio.wait_for(
+            run_in_threadpool(gait_cycle, spec), timeout=EPISODE_TIMEOUT_S
+        )
+        if format == "json":
+            return JSONResponse(
+                {
+                    "profile_id": profile_id,
+                    "rate_hz": cycle.rate_hz,
+                    "stable": cycle.stable,
+                    "unit": "rad",
+                    "t": cycle.t.tolist(),
+                    **{j: cycle.angles[j].tolist() for j in JOINTS},
+                }
+            )
+        out = io.StringIO()
+        writer = csv.writer(out)
+        writer.writerow(["t_s", *(f"{j}_rad" for j in JOINTS)])
+        for i, t in enumerate(cycle.t):
+            writer.writerow([f"{t:.3f}", *(f"{cycle.angles[j][i]:.6f}" for j in JOINTS)])
+        return Response(out.getvalue(), media_type="text/csv")
+
+    # -- episodes ----------------------------------------------------------------------------
+
+    @app.post(f"{api}/episodes")
+    async def post_episode(
+        body: schemas.EpisodeRequest, st: StateDep, user: UserDep
+    ) -> dict[str, Any]:
+        patient = Body()
+        if body.patient_id is not None:
+            patient = (await run_in_threadpool(require_patient, st, user, body.patient_id)).body()
+        spec = EpisodeSpec(
+            k=body.k,
+            t=body.t,
+            slope_deg=body.slope_deg,
+            n_steps=body.n_steps,
+            fixed_step_m=body.fixed_step_m,
+            patient=patient,
+            weights=CostWeights(**body.weights.model_dump()),
+            cost_form=body.cost_form,
+            record=False,
+        )
+        try:
+            result = await asyncio.wait_for(
+                run_in_threadpool(run_episode, spec), timeout=EPISODE_TIMEOUT_S
+            )
+        except TimeoutError:
+            raise HTTPException(503, "the episode took too long; try fewer steps") from None
+        metrics = result.metrics()
+        row = await run_in_threadpool(
+            episode_store.create_episode, st.db, user, spec, metrics, patient_id=body.patient_id
+        )
+        return {"id": row.id, **metrics}
+
+    # -- jobs --------------------------------------------------------------------------------
+
+    def job_out(job: Any) -> schemas.JobOut:
+        return schemas.JobOut(
+            id=job.id,
+            status=job.status,
+            patient_id=job.patient_id,
+            spec=job.spec,
+            history=job.history,
+            result=job.result,
+            error=job.error,
+            created_at=job.created_at,
+            started_at=job.started_at,
+            finished_at=job.finished_at,
+        )
+
+    def require_job(st: State, user: User, job_id: int) -> Any:
+        job = job_store.get_job(st.db, user, job_id)
+        if job is None:
+            raise HTTPException(404, f"job {job_id} not found")
+        return job
+
+    def full_queue() -> HTTPException:
+        return HTTPException(
+            429, "the job queue is full; try again later", {"Retry-After": str(RETRY_AFTER_S)}
+        )
+
+    @app.post(f"{api}/jobs", status_code=202)
+    async def create_job(body: schemas.JobCreate, st: StateDep, user: UserDep) -> schemas.JobOut:
+        patient = await run_in_threadpool(require_patient, st, user, body.patient_id)
+        try:
+            spec = LearnSpec(
+                k0=body.k0,
+                t0=body.t0,
+                slope_deg=body.slope_deg,
+                n_steps=body.n_steps,
+                n_rollouts=body.n_rollouts,
+                n_updates=body.n_updates,
+                sigma=body.sigma,
+                lam=body.lam,
+                weights=CostWeights(**body.weights.model_dump()),
+                patient=patient.body(),
+                seed=body.seed,
+            )
+        except ValueError as exc:
+            raise HTTPException(422, str(exc)) from None
+        if st.jobs.queued() >= st.jobs.maxsize:
+            raise full_queue()
+        job = await run_in_threadpool(
+            job_store.create_job, st.db, user, spec, patient_id=body.patient_id
+        )
+        try:
+            st.jobs.submit(job.id, spec)
+        except QueueFull:
+            await run_in_threadpool(job_store.set_status, st.db, job.id, "cancelled")
+            raise full_queue() from None
+        return job_out(job)
+
+    @app.get(f"{api}/jobs")
+    async def list_jobs(st: StateDep, user: UserDep) -> list[schemas.JobOut]:
+        return [job_out(j) for j in await run_in_threadpool(job_store.list_jobs, st.db, user)]
+
+    @app.get(f"{api}/jobs/{{job_id}}")
+    async def get_job(job_id: int, st: StateDep, user: UserDep) -> schemas.JobOut:
+        return job_out(await run_in_threadpool(require_job, st, user, job_id))
+
+    @app.post(f"{api}/jobs/{{job_id}}/cancel")
+    async def cancel_job(job_id: int, st: StateDep, user: UserDep) -> schemas.JobOut:
+        job = await run_in_threadpool(require_job, st, user, job_id)
+        if job.status in ("queued", "running") and st.jobs.cancel(job_id):
+            return job_out(job)  # the queue records "cancelled" within one update
+        if job.status == "interrupted":
+            job = await run_in_threadpool(job_store.set_status, st.db, job_id, "cancelled")
+            return job_out(job)
+        raise HTTPException(
+            409, f"job {job_id} is {job.status}; only queued or running jobs cancel"
+        )
+
+    @app.post(f"{api}/jobs/{{job_id}}/resume", status_code=202)
+    async def resume_job(job_id: int, st: StateDep, user: UserDep) -> schemas.JobOut:
+        job = await run_in_threadpool(require_job, st, user, job_id)
+        if job.status not in ("interrupted", "cancelled", "failed"):
+            raise HTTPException(409, f"job {job_id} is {job.status}; nothing to resume")
+        if st.jobs.queued() >= st.jobs.maxsize:
+            raise full_queue()
+        job = await run_in_threadpool(job_store.set_status, st.db, job_id, "queued")
+        try:
+            st.jobs.submit(job_id, LearnSpec.from_dict(job.spec), checkpoint=job.checkpoint)
+        except QueueFull:
+            await run_in_threadpool(job_store.set_status, st.db, job_id, "cancelled")
+            raise full_queue() from None
+        return job_out(job)
+
+    @app.get(f"{api}/jobs/{{job_id}}/events")
+    async def job_events(job_id: int, st: StateDep, user: UserDep) -> StreamingResponse:
+        """Server-Sent Events: the updates so far and each new one, then an ``end`` event."""
+        job = await run_in_threadpool(require_job, st, user, job_id)
+        events = st.jobs.subscribe(job_id)
+
+        def sse(kind: str, data: dict[str, Any]) -> str:
+            return f"event: {kind}\ndata: {json.dumps(data)}\n\n"
+
+        async def stream() -> AsyncIterator[str]:
+            if events is None:  # finished before we asked: replay the stored history
+                for i, update in enumerate(job.history):
+                    yield sse("update", {"type": "update", "index": i, "record": update})
+                yield sse("end", {"type": "end", "status": job.status, "result": job.result})
+                return
+            while True:
+                try:
+                    event = await run_in_threadpool(events.get, True, 15.0)
+                except queue.Empty:
+                    yield ": keep-alive\n\n"
+                    continue
+                if event is None:
+                    return
+                yield sse(event["type"], event)
+
+        return StreamingResponse(stream(), media_type="text/event-stream")
+
+    @app.post(f"{api}/jobs/{{job_id}}/profile", status_code=201)
+    async def save_job_as_profile(
+        job_id: int, body: schemas.JobSaveProfile, st: StateDep, user: UserDep
+    ) -> schemas.ProfileOut:
+        job = await run_in_threadpool(require_job, st, user, job_id)
+        if job.status != "succeeded" or not job.result or job.patient_id is None:
+            raise HTTPException(409, f"job {job_id} is {job.status}; only a finished job saves")
+        spec = LearnSpec.from_dict(job.spec)
+        k, t = job.result["theta"]
+        p = await run_in_threadpool(
+            lambda: profile_store.create_version(
+                st.db,
+                user,
+                job.patient_id,
+                k=k,
+                t=t,
+                slope_deg=spec.slope_deg,
+                weights=spec.weights,
+                gait={"n_steps": spec.n_steps, "fixed_step_m": None},
+                job_id=job_id,
+                activate=body.activate,
+            )
+        )
+        return profile_out(p)
+
+    return app

@@ -1,0 +1,204 @@
+"""The job queue around the runner: a bounded queue, one worker thread, live event streams.
+
+``JobQueue`` owns one ``EpisodePool`` and runs one learning job at a time on it (every core
+goes to that job's episodes). Jobs wait in a bounded queue: ``submit`` raises ``QueueFull``
+when it is full, and nothing already queued is dropped. Each update is handed to a
+``JobStore`` (the database) before subscribers see it, so an event that was streamed is also
+saved. Subscribers get a thread-safe ``queue.Queue`` of events, ending with ``None``.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from exogait.models.learning import LearnSpec
+from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
+
+log = logging.getLogger("exogait.jobs")
+
+DEFAULT_QUEUE_SIZE = 8
+
+
+class QueueFull(Exception):
+    """The job queue has no room; try again later."""
+
+
+class JobStore(Protocol):
+    """Where the queue records what happens to a job (implemented over ``sessions``)."""
+
+    def started(self, job_id: int) -> None: ...
+
+    def updated(self, job_id: int, update: dict[str, Any], checkpoint: dict[str, Any]) -> None: ...
+
+    def finished(
+        self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
+    ) -> None: ...
+
+
+@dataclass
+class _Entry:
+    job_id: int
+    spec: LearnSpec
+    checkpoint: dict[str, Any] | None
+    job: LearningJob | None = None
+    cancelled: bool = False
+    subscribers: list[queue.Queue[dict[str, Any] | None]] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
+
+
+class JobQueue:
+    """A bounded queue of learning jobs run one after another on a shared pool."""
+
+    def __init__(
+        self, store: JobStore, workers: int | None = None, maxsize: int = DEFAULT_QUEUE_SIZE
+    ) -> None:
+        self.store = store
+        self.maxsize = maxsize
+        self._pool = EpisodePool(workers)
+        self._pending: queue.Queue[_Entry | None] = queue.Queue()
+        self._entries: dict[int, _Entry] = {}
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._work, name="exogait-jobs", daemon=True)
+        self._thread.start()
+
+    @property
+    def workers(self) -> int:
+        return self._pool.workers
+
+    def queued(self) -> int:
+        """Jobs waiting (not counting the one running)."""
+        return self._pending.qsize()
+
+    def submit(
+        self, job_id: int, spec: LearnSpec, checkpoint: dict[str, Any] | None = None
+    ) -> None:
+        """Queue a job (or its resumption from ``checkpoint``); ``QueueFull`` if no room."""
+        with self._lock:
+            if self._pending.qsize() >= self.maxsize:
+                raise QueueFull()
+            entry = _Entry(job_id, spec, checkpoint)
+            self._entries[job_id] = entry
+            self._pending.put(entry)
+
+    def cancel(self, job_id: int) -> bool:
+        """Cancel a queued or running job; False if this queue does not hold it."""
+        with self._lock:
+            entry = self._entries.get(job_id)
+            if entry is None:
+                return False
+            entry.cancelled = True
+            if entry.job is not None:
+                entry.job.cancel()
+        return True
+
+    def active(self, job_id: int) -> bool:
+        with self._lock:
+            return job_id in self._entries
+
+    def subscribe(self, job_id: int) -> queue.Queue[dict[str, Any] | None] | None:
+        """Events of a queued or running job (those so far first), then ``None``."""
+        with self._lock:
+            entry = self._entries.get(job_id)
+            if entry is None:
+                return None
+            q: queue.Queue[dict[str, Any] | None] = queue.Queue()
+            for event in entry.events:
+                q.put(event)
+            entry.subscribers.append(q)
+            return q
+
+    def watch(self, job_id: int, callback: Callable[[dict[str, Any]], None]) -> bool:
+        """Call ``callback`` from the worker thread with every later event of a job."""
+        q = self.subscribe(job_id)
+        if q is None:
+            return False
+
+        def relay() -> None:
+            while (event := q.get()) is not None:
+                callback(event)
+
+        threading.Thread(target=relay, daemon=True).start()
+        return True
+
+    def close(self) -> None:
+        """Stop the worker after the job in progress is cancelled; shut the pool down."""
+        with self._lock:
+            for entry in self._entries.values():
+                entry.cancelled = True
+                if entry.job is not None:
+                    entry.job.cancel()
+        self._pending.put(None)
+        self._thread.join(timeout=60)
+        self._pool.close()
+
+    # -- the worker --------------------------------------------------------------------------
+
+    def _publish(self, entry: _Entry, event: dict[str, Any] | None) -> None:
+        with self._lock:
+            if event is not None:
+                entry.events.append(event)
+            subscribers = list(entry.subscribers)
+            if event is None:
+                self._entries.pop(entry.job_id, None)
+        for q in subscribers:
+            q.put(event)
+
+    def _work(self) -> None:
+        while (entry := self._pending.get()) is not None:
+            self._run(entry)
+
+    def _run(self, entry: _Entry) -> None:
+        job_id = entry.job_id
+        latest: dict[str, Any] = {}
+        try:
+            if entry.cancelled:
+                self.store.finished(job_id, "cancelled", None, None)
+                self._publish(entry, {"type": "end", "status": "cancelled"})
+                return
+
+            def checkpoint(state: dict[str, Any]) -> None:
+                latest["state"] = state
+
+            def on_update(event: UpdateEvent) -> None:
+                # Saved before it is streamed: a client never sees an update that is lost.
+                self.store.updated(job_id, latest["state"]["history"][-1], latest["state"])
+                self._publish(entry, {"type": "update", **event.to_dict()})
+
+            job = LearningJob(
+                entry.spec,
+                self._pool,
+                checkpoint=entry.checkpoint,
+                on_update=on_update,
+                on_checkpoint=checkpoint,
+            )
+            with self._lock:
+                entry.job = job
+                if entry.cancelled:
+                    job.cancel()
+            self.store.started(job_id)
+            learner = job.run()
+            last = learner.history[-1]
+            result = {
+                "stop_reason": learner.stop_reason,
+                "theta": list(last.theta),
+                "evaluation": last.to_dict()["evaluation"],
+                "updates": len(learner.history) - 1,
+            }
+            self.store.finished(job_id, "succeeded", result, None)
+            self._publish(entry, {"type": "end", "status": "succeeded", "result": result})
+        except Cancelled:
+            self.store.finished(job_id, "cancelled", None, None)
+            self._publish(entry, {"type": "end", "status": "cancelled"})
+        except Exception as exc:  # a job's failure must not stop the queue
+            log.exception("learning job %s failed", job_id)
+            try:
+                self.store.finished(job_id, "failed", None, f"{type(exc).__name__}: {exc}")
+            finally:
+                self._publish(entry, {"type": "end", "status": "failed", "error": str(exc)})
+        finally:
+            self._publish(entry, None)

@@ -1,0 +1,159 @@
+"""Request and response bodies of the REST API (pydantic): every field bounded.
+
+Unknown fields, NaN and infinities are rejected; a 422 names the field. Bounds follow the
+science layer: slopes 0-20 degrees, [k, t] within the clinician limits of ``pi2.py``,
+patients within the human range of ``patient.py``.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from exogait.models.gait import MAX_SLOPE_DEG
+from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
+from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, str_strip_whitespace=True)
+
+
+K = Annotated[float, Field(ge=DEFAULT_KT_LOW[0], le=DEFAULT_KT_HIGH[0], description="k of eq. (1)")]
+T = Annotated[
+    float, Field(ge=DEFAULT_KT_LOW[1], le=DEFAULT_KT_HIGH[1], description="t of eq. (1), m")
+]
+Slope = Annotated[float, Field(ge=0.0, le=MAX_SLOPE_DEG, description="uphill slope, degrees")]
+Mass = Annotated[float, Field(ge=MASS_RANGE_KG[0], le=MASS_RANGE_KG[1], description="kg")]
+Height = Annotated[float, Field(ge=HEIGHT_RANGE_M[0], le=HEIGHT_RANGE_M[1], description="m")]
+Segment = Annotated[float, Field(ge=0.2, le=0.7, description="measured segment length, m")]
+Steps = Annotated[int, Field(ge=1, le=20, description="steps N of an episode")]
+
+
+class Weights(Strict):
+    """Weights of eq. (7): falls, crutch load, trunk pitch variance."""
+
+    w1: Annotated[float, Field(ge=0.0, le=100.0)] = 1 / 3
+    w2: Annotated[float, Field(ge=0.0, le=100.0)] = 1 / 3
+    w3: Annotated[float, Field(ge=0.0, le=100.0)] = 1 / 3
+
+    @model_validator(mode="after")
+    def _not_all_zero(self) -> Weights:
+        if self.w1 + self.w2 + self.w3 <= 0:
+            raise ValueError("weights w1, w2, w3 must not all be zero")
+        return self
+
+
+Code = Annotated[
+    str,
+    Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$", description="pseudonym"),
+]
+
+
+class PatientCreate(Strict):
+    code: Code
+    mass_kg: Mass
+    height_m: Height
+    thigh_length_m: Segment | None = None
+    shank_length_m: Segment | None = None
+    notes: Annotated[str, Field(max_length=4000)] = ""
+
+
+class PatientUpdate(Strict):
+    code: Code | None = None
+    mass_kg: Mass | None = None
+    height_m: Height | None = None
+    thigh_length_m: Segment | None = None
+    shank_length_m: Segment | None = None
+    notes: Annotated[str, Field(max_length=4000)] | None = None
+
+
+class PatientOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    code: str
+    mass_kg: float
+    height_m: float
+    thigh_length_m: float | None
+    shank_length_m: float | None
+    notes: str
+    owner_id: int
+    created_at: datetime
+    deleted_at: datetime | None = None
+
+
+class GaitSettings(Strict):
+    n_steps: Steps = 10
+    fixed_step_m: Annotated[float, Field(gt=0.0, le=0.6)] | None = None
+
+
+class ProfileCreate(Strict):
+    k: K
+    t: T
+    slope_deg: Slope
+    weights: Weights = Weights()
+    gait: GaitSettings = GaitSettings()
+    activate: bool = True
+
+
+class ProfileOut(BaseModel):
+    id: int
+    patient_id: int
+    version: int
+    k: float
+    t: float
+    slope_deg: float
+    weights: dict[str, float]
+    gait: dict[str, Any]
+    job_id: int | None
+    created_by: int
+    created_at: datetime
+    is_active: bool
+
+
+class EpisodeRequest(Strict):
+    patient_id: int | None = Field(default=None, description="omit for a 75 kg / 1.75 m adult")
+    k: K = 1.53
+    t: T = 0.13
+    slope_deg: Slope = 12.0
+    n_steps: Annotated[int, Field(ge=1, le=12)] = 6
+    fixed_step_m: Annotated[float, Field(gt=0.0, le=0.6)] | None = None
+    weights: Weights = Weights()
+    cost_form: Literal["normalised", "paper"] = "normalised"
+
+
+class JobCreate(Strict):
+    patient_id: int
+    k0: K
+    t0: T
+    slope_deg: Slope = 12.0
+    n_steps: Annotated[int, Field(ge=1, le=12)] = 6
+    n_rollouts: Annotated[int, Field(ge=2, le=10)] = 5
+    n_updates: Annotated[int, Field(ge=1, le=50)] = 20
+    sigma: Annotated[
+        tuple[Annotated[float, Field(ge=0.0, le=1.0)], Annotated[float, Field(ge=0.0, le=1.0)]],
+        Field(description="exploration SD of [k, t]"),
+    ] = (0.25, 0.09)
+    lam: Annotated[float, Field(gt=0.0, le=10.0, description="PI^2 temperature")] = 0.1
+    weights: Weights = Weights()
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+
+
+class JobOut(BaseModel):
+    id: int
+    status: str
+    patient_id: int | None
+    spec: dict[str, Any]
+    history: list[dict[str, Any]]
+    result: dict[str, Any] | None
+    error: str | None
+    created_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+
+
+class JobSaveProfile(Strict):
+    activate: bool = True

@@ -1,0 +1,71 @@
+"""The audit log: who changed which patient or profile, when, from what to what.
+
+Rows are written by ``patients`` and ``profiles`` in the same transaction as the change they
+describe, so a change is never stored without its audit row (nor the other way round).
+Actions: ``create``, ``update``, ``delete`` (patients), ``create``, ``activate`` (profiles).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from exogait.sessions import validate
+from exogait.sessions.db import Database
+from exogait.sessions.errors import Invalid
+from exogait.sessions.tables import AUDIT_ENTITIES, AuditEntry, User, utcnow
+
+ACTIONS = ("create", "update", "delete", "activate")
+
+
+def record(
+    session: Session,
+    actor: User,
+    entity: str,
+    entity_id: int,
+    action: str,
+    old: dict[str, Any] | None,
+    new: dict[str, Any] | None,
+) -> AuditEntry:
+    """Add an audit row to the caller's open write transaction."""
+    validate.choice("entity", entity, AUDIT_ENTITIES)
+    validate.choice("action", action, ACTIONS)
+    now = utcnow()
+    entry = AuditEntry(
+        actor_id=actor.id,
+        at=now,
+        entity=entity,
+        entity_id=entity_id,
+        action=action,
+        old=None if old is None else validate.json_object("old", old),
+        new=None if new is None else validate.json_object("new", new),
+        created_at=now,
+    )
+    session.add(entry)
+    return entry
+
+
+def list_entries(
+    db: Database,
+    *,
+    entity: str | None = None,
+    entity_id: int | None = None,
+    actor_id: int | None = None,
+) -> list[AuditEntry]:
+    """Audit rows, oldest first, filtered by entity (and id) and actor.
+
+    No access control: for admins, or after the caller checked that the entity is visible.
+    """
+    query = select(AuditEntry).order_by(AuditEntry.id)
+    if entity is not None:
+        query = query.where(AuditEntry.entity == validate.choice("entity", entity, AUDIT_ENTITIES))
+    if entity_id is not None:
+        if entity is None:
+            raise Invalid("entity_id needs entity")
+        query = query.where(AuditEntry.entity_id == validate.identifier("entity_id", entity_id))
+    if actor_id is not None:
+        query = query.where(AuditEntry.actor_id == validate.identifier("actor_id", actor_id))
+    with db.read() as session:
+        return list(session.scalars(query))

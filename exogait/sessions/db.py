@@ -1,0 +1,218 @@
+"""The database: URL resolution, engines, transactions and migrations.
+
+URL (``resolve_url``): the explicit argument, else the environment variable
+``EXOGAIT_DATABASE_URL``, else the SQLite file ``~/.local/share/exogait/exogait.sqlite3``
+(its directory is created). A value without ``://`` is a path to a SQLite file. Only SQLite
+files and PostgreSQL are supported; ``postgresql://`` and ``postgres://`` mean psycopg 3.
+
+SQLite connections run in WAL mode with ``foreign_keys=ON``, ``synchronous=FULL`` and a 30 s
+busy timeout; write transactions start with ``BEGIN IMMEDIATE`` so that concurrent writers wait
+for each other instead of failing. PostgreSQL writes that read before they write lock the
+rows they change (``SELECT ... FOR UPDATE``).
+
+``migrate(url)`` runs the Alembic migrations in ``migrations/`` to head, configured in code
+(no alembic.ini); ``open_database(url)`` migrates and returns a :class:`Database`.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Connection, Engine, create_engine, event, text
+from sqlalchemy.engine import URL, make_url
+from sqlalchemy.exc import ArgumentError
+from sqlalchemy.orm import Session, sessionmaker
+
+from exogait.sessions.errors import Invalid
+
+ENV_VAR = "EXOGAIT_DATABASE_URL"
+DEFAULT_SQLITE_PATH = Path("~/.local/share/exogait/exogait.sqlite3")
+"""The embedded default database, under the user's home (``~`` is expanded when used)."""
+
+MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
+SQLITE_BUSY_TIMEOUT_S = 30.0
+_WRITE_OPTION = "exogait_write"
+_PG_MIGRATION_LOCK = 0x65786F67  # "exog": one migration at a time per PostgreSQL database
+_MIGRATING = threading.Lock()  # Alembic's context is process-global: one migration at a time
+
+
+def resolve_url(url: str | None = None) -> str:
+    """The database URL to use (module docstring), normalised; raises ``Invalid`` if unusable."""
+    if url is None:
+        env = os.environ.get(ENV_VAR, "").strip()
+        if env:
+            return _normalise(env, source=ENV_VAR)
+        path = DEFAULT_SQLITE_PATH.expanduser()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return URL.create("sqlite", database=str(path)).render_as_string(hide_password=False)
+    if not isinstance(url, str) or not url.strip():
+        raise Invalid(f"database url must be a non-empty string, got {url!r}")
+    return _normalise(url.strip(), source="database url")
+
+
+def _normalise(raw: str, *, source: str) -> str:
+    if "://" not in raw:  # a path to a SQLite file
+        path = Path(raw).expanduser().resolve()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return URL.create("sqlite", database=str(path)).render_as_string(hide_password=False)
+    if raw.startswith("postgres://"):
+        raw = "postgresql://" + raw.removeprefix("postgres://")
+    try:
+        parsed = make_url(raw)
+    except ArgumentError as exc:
+        raise Invalid(f"{source} is not a valid database URL: {exc}") from None
+    backend, _, driver = parsed.drivername.partition("+")
+    if backend == "postgresql":
+        if driver not in ("", "psycopg"):
+            raise Invalid(f"{source}: PostgreSQL is used through psycopg 3, not {driver!r}")
+        parsed = parsed.set(drivername="postgresql+psycopg")
+    elif backend == "sqlite":
+        if driver not in ("", "pysqlite"):
+            raise Invalid(f"{source}: SQLite is used through pysqlite, not {driver!r}")
+        if parsed.database in (None, "", ":memory:") or parsed.query.get("mode") == "memory":
+            raise Invalid(f"{source}: an in-memory SQLite database would lose every write")
+        path = Path(parsed.database).expanduser()
+        if not path.is_absolute():
+            path = path.resolve()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        parsed = parsed.set(drivername="sqlite", database=str(path))
+    else:
+        raise Invalid(f"{source}: only sqlite and postgresql are supported, got {backend!r}")
+    return parsed.render_as_string(hide_password=False)
+
+
+def make_engine(url: str | None = None) -> Engine:
+    """An engine for ``resolve_url(url)`` with this module's connection settings."""
+    resolved = make_url(resolve_url(url))
+    if resolved.get_backend_name() == "sqlite":
+        engine = create_engine(resolved, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_S})
+        _configure_sqlite(engine)
+        return engine
+    return create_engine(resolved, pool_pre_ping=True)
+
+
+def _configure_sqlite(engine: Engine) -> None:
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_connection: Any, _record: Any) -> None:
+        # Let SQLAlchemy's "begin" event below emit BEGIN itself (pysqlite's own transaction
+        # handling would start deferred transactions at the first write, too late to wait).
+        dbapi_connection.isolation_level = None
+        cursor = dbapi_connection.cursor()
+        try:
+            cursor.execute("PRAGMA journal_mode=WAL")
+            cursor.execute("PRAGMA foreign_keys=ON")
+            cursor.execute("PRAGMA synchronous=FULL")
+            cursor.execute(f"PRAGMA busy_timeout={int(SQLITE_BUSY_TIMEOUT_S * 1000)}")
+        finally:
+            cursor.close()
+
+    @event.listens_for(engine, "begin")
+    def _on_begin(connection: Connection) -> None:
+        write = connection.get_execution_options().get(_WRITE_OPTION, False)
+        connection.exec_driver_sql("BEGIN IMMEDIATE" if write else "BEGIN")
+
+
+class Database:
+    """An engine and its sessions. Thread-safe: each call of ``read``/``write`` has its own."""
+
+    def __init__(self, url: str | None = None) -> None:
+        self.url = resolve_url(url)
+        self.engine = make_engine(self.url)
+        self._sessions = sessionmaker(self.engine, expire_on_commit=False)
+
+    @property
+    def dialect(self) -> str:
+        """``"sqlite"`` or ``"postgresql"``."""
+        return self.engine.dialect.name
+
+    @contextmanager
+    def read(self) -> Iterator[Session]:
+        """A transaction for reading; closed (rolled back) at the end, rows stay loaded."""
+        with self._sessions() as session:
+            yield session
+
+    @contextmanager
+    def write(self) -> Iterator[Session]:
+        """A write transaction, committed when the block ends without an exception."""
+        with self._sessions() as session, session.begin():
+            session.connection(execution_options={_WRITE_OPTION: True})
+            yield session
+
+    def close(self) -> None:
+        """Close every pooled connection."""
+        self.engine.dispose()
+
+    def __enter__(self) -> Database:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"Database({make_url(self.url)!r})"
+
+
+def alembic_config(connection: Connection | None = None) -> Any:
+    """The Alembic configuration of the shipped migrations, built in code."""
+    from alembic.config import Config
+
+    config = Config()
+    config.set_main_option("script_location", str(MIGRATIONS_DIR))
+    if connection is not None:
+        config.attributes["connection"] = connection
+    return config
+
+
+def migrate(url: str | None = None) -> str:
+    """Upgrade the database at ``resolve_url(url)`` to the newest revision; return that URL.
+
+    Idempotent, and safe when several processes (or threads) start at once: one migrates, the
+    others wait, then find nothing to do.
+    """
+    from alembic import command
+
+    resolved = resolve_url(url)
+    engine = make_engine(resolved)
+    try:
+        with _MIGRATING, engine.connect() as connection:
+            connection = connection.execution_options(**{_WRITE_OPTION: True})
+            with connection.begin():
+                if engine.dialect.name == "postgresql":
+                    connection.execute(
+                        text("SELECT pg_advisory_xact_lock(:key)"), {"key": _PG_MIGRATION_LOCK}
+                    )
+                command.upgrade(alembic_config(connection), "head")
+    finally:
+        engine.dispose()
+    return resolved
+
+
+def current_revision(url: str | None = None) -> str | None:
+    """The Alembic revision the database is at (None before the first migration)."""
+    from alembic.runtime.migration import MigrationContext
+
+    engine = make_engine(url)
+    try:
+        with engine.connect() as connection:
+            return MigrationContext.configure(connection).get_current_revision()
+    finally:
+        engine.dispose()
+
+
+def head_revision() -> str:
+    """The newest revision shipped in ``migrations/versions``."""
+    from alembic.script import ScriptDirectory
+
+    head = ScriptDirectory.from_config(alembic_config()).get_current_head()
+    assert head is not None
+    return head
+
+
+def open_database(url: str | None = None) -> Database:
+    """Migrate the database to head, then open it: what a server does at start."""
+    return Database(migrate(url))

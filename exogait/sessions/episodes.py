@@ -1,0 +1,74 @@
+"""Episodes walked on request (``POST /episodes``): the spec and its metrics.
+
+Owner rule as for jobs: a clinician sees their own episodes, an admin all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict
+from typing import Any
+
+from sqlalchemy import select
+
+from exogait.models.episode import EpisodeSpec
+from exogait.sessions import patients, validate
+from exogait.sessions.db import Database
+from exogait.sessions.errors import Invalid
+from exogait.sessions.tables import Episode, User, utcnow
+
+MAX_LIST = 1000
+
+
+def create_episode(
+    db: Database,
+    actor: User,
+    spec: EpisodeSpec,
+    metrics: Mapping[str, Any],
+    *,
+    patient_id: int | None = None,
+) -> Episode:
+    """Store an episode's spec and its ``EpisodeResult.metrics()``."""
+    validate.actor(actor)
+    if not isinstance(spec, EpisodeSpec):
+        raise Invalid(f"spec must be an EpisodeSpec, got {type(spec).__name__}")
+    spec_dict = validate.json_object("spec", asdict(spec))
+    metrics_dict = validate.json_object("metrics", metrics)
+    with db.write() as session:
+        if patient_id is not None:
+            patients.require(session, actor, patient_id)
+        episode = Episode(
+            owner_id=actor.id,
+            patient_id=patient_id,
+            spec=spec_dict,
+            metrics=metrics_dict,
+            created_at=utcnow(),
+        )
+        session.add(episode)
+    return episode
+
+
+def get_episode(db: Database, actor: User, episode_id: int) -> Episode | None:
+    validate.actor(actor)
+    validate.identifier("episode_id", episode_id)
+    with db.read() as session:
+        episode = session.get(Episode, episode_id)
+    if episode is None or not (actor.is_admin or episode.owner_id == actor.id):
+        return None
+    return episode
+
+
+def list_episodes(
+    db: Database, actor: User, *, patient_id: int | None = None, limit: int = 100
+) -> list[Episode]:
+    """The actor's newest episodes (an admin: everyone's), newest first, at most ``limit``."""
+    validate.actor(actor)
+    if isinstance(limit, bool) or not isinstance(limit, int) or not 1 <= limit <= MAX_LIST:
+        raise Invalid(f"limit must be an integer in [1, {MAX_LIST}], got {limit!r}")
+    query = select(Episode).order_by(Episode.id.desc()).limit(limit)
+    if not actor.is_admin:
+        query = query.where(Episode.owner_id == actor.id)
+    if patient_id is not None:
+        query = query.where(Episode.patient_id == validate.identifier("patient_id", patient_id))
+    with db.read() as session:
+        return list(session.scalars(query))

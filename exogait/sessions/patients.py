@@ -1,0 +1,226 @@
+"""Patients: create, list, get, update, soft delete; every change has an audit row.
+
+Visibility: a clinician sees only the patients they own, an admin sees all. A patient the
+actor may not see is reported exactly like one that does not exist (``None`` or ``NotFound``),
+so the API answers 404 for both. Soft-deleted patients keep their row (and their profiles,
+jobs and episodes) but are left out of ``list_patients`` and ``get_patient`` unless asked for.
+
+Body measurements are checked with ``exogait.models.patient.Patient``'s human ranges.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from exogait.models.patient import Patient as Body
+from exogait.sessions import audit, validate
+from exogait.sessions.db import Database
+from exogait.sessions.errors import Conflict, Forbidden, Invalid, NotFound
+from exogait.sessions.tables import Patient, User, utcnow
+
+FIELDS = ("code", "mass_kg", "height_m", "thigh_length_m", "shank_length_m", "notes")
+"""The fields ``update_patient`` may change."""
+
+
+def snapshot(patient: Patient) -> dict[str, Any]:
+    """The audited values of a patient."""
+    return {
+        "owner_id": patient.owner_id,
+        "code": patient.code,
+        "mass_kg": patient.mass_kg,
+        "height_m": patient.height_m,
+        "thigh_length_m": patient.thigh_length_m,
+        "shank_length_m": patient.shank_length_m,
+        "notes": patient.notes,
+        "deleted_at": None if patient.deleted_at is None else patient.deleted_at.isoformat(),
+    }
+
+
+def _checked(fields: dict[str, Any]) -> dict[str, Any]:
+    """Validated copies of patient fields (all of ``FIELDS`` present)."""
+    out = {
+        "code": validate.slug("code", fields["code"]),
+        "mass_kg": validate.number("mass_kg", fields["mass_kg"]),
+        "height_m": validate.number("height_m", fields["height_m"]),
+        "notes": validate.text("notes", fields["notes"]),
+    }
+    for name in ("thigh_length_m", "shank_length_m"):
+        value = fields[name]
+        out[name] = None if value is None else validate.number(name, value)
+    try:
+        Body(
+            mass_kg=out["mass_kg"],
+            height_m=out["height_m"],
+            thigh_length_m=out["thigh_length_m"],
+            shank_length_m=out["shank_length_m"],
+        )
+    except ValueError as exc:
+        raise validate.model_error(exc) from None
+    return out
+
+
+def visible(actor: User, patient: Patient | None) -> bool:
+    return patient is not None and (actor.is_admin or patient.owner_id == actor.id)
+
+
+def find(
+    session: Session,
+    actor: User,
+    patient_id: int,
+    *,
+    include_deleted: bool = False,
+    lock: bool = False,
+) -> Patient | None:
+    """The patient if the actor may see it (and it is not deleted, unless asked), else None."""
+    validate.identifier("patient_id", patient_id)
+    query = select(Patient).where(Patient.id == patient_id)
+    if lock:
+        query = query.with_for_update()
+    patient = session.scalar(query)
+    if not visible(actor, patient):
+        return None
+    assert patient is not None
+    if patient.deleted and not include_deleted:
+        return None
+    return patient
+
+
+def require(session: Session, actor: User, patient_id: int, *, lock: bool = False) -> Patient:
+    """The live patient the actor may see; ``NotFound`` otherwise (saying if it was deleted)."""
+    patient = find(session, actor, patient_id, include_deleted=True, lock=lock)
+    if patient is None:
+        raise NotFound(f"no patient {patient_id}")
+    if patient.deleted:
+        raise NotFound(f"patient {patient_id} was deleted")
+    return patient
+
+
+def _code_taken(session: Session, owner_id: int, code: str, *, other_than: int | None) -> bool:
+    query = select(Patient.id).where(Patient.owner_id == owner_id, Patient.code == code)
+    if other_than is not None:
+        query = query.where(Patient.id != other_than)
+    return session.scalar(query) is not None
+
+
+def _duplicate(code: str) -> Conflict:
+    return Conflict(f"patient code {code!r} is already used by this clinician (maybe deleted)")
+
+
+def create_patient(
+    db: Database,
+    actor: User,
+    *,
+    code: str,
+    mass_kg: float,
+    height_m: float,
+    thigh_length_m: float | None = None,
+    shank_length_m: float | None = None,
+    notes: str = "",
+    owner_id: int | None = None,
+) -> Patient:
+    """Add a patient owned by the actor (an admin may name another ``owner_id``)."""
+    validate.actor(actor)
+    fields = _checked(
+        {
+            "code": code,
+            "mass_kg": mass_kg,
+            "height_m": height_m,
+            "thigh_length_m": thigh_length_m,
+            "shank_length_m": shank_length_m,
+            "notes": notes,
+        }
+    )
+    owner = actor.id if owner_id is None else validate.identifier("owner_id", owner_id)
+    if owner != actor.id and not actor.is_admin:
+        raise Forbidden("only an admin may create a patient for another user")
+    try:
+        with db.write() as session:
+            if session.get(User, owner) is None:
+                raise NotFound(f"no user {owner}")
+            if _code_taken(session, owner, fields["code"], other_than=None):
+                raise _duplicate(fields["code"])
+            patient = Patient(owner_id=owner, created_at=utcnow(), deleted_at=None, **fields)
+            session.add(patient)
+            session.flush()
+            audit.record(session, actor, "patient", patient.id, "create", None, snapshot(patient))
+    except IntegrityError:  # a concurrent create with the same code
+        raise _duplicate(fields["code"]) from None
+    return patient
+
+
+def list_patients(db: Database, actor: User, *, include_deleted: bool = False) -> list[Patient]:
+    """The actor's patients (an admin: everyone's), oldest first."""
+    validate.actor(actor)
+    query = select(Patient).order_by(Patient.id)
+    if not actor.is_admin:
+        query = query.where(Patient.owner_id == actor.id)
+    if not include_deleted:
+        query = query.where(Patient.deleted_at.is_(None))
+    with db.read() as session:
+        return list(session.scalars(query))
+
+
+def get_patient(
+    db: Database, actor: User, patient_id: int, *, include_deleted: bool = False
+) -> Patient | None:
+    """The patient, or None if it does not exist, is not the actor's, or is deleted."""
+    validate.actor(actor)
+    with db.read() as session:
+        return find(session, actor, patient_id, include_deleted=include_deleted)
+
+
+def update_patient(db: Database, actor: User, patient_id: int, **changes: Any) -> Patient:
+    """Change some of ``FIELDS``; the audit row holds the old and new value of each change.
+
+    Fields given with their current value are not changes; if nothing changes, nothing is
+    written. ``thigh_length_m=None`` (or shank) clears a measured length.
+    """
+    validate.actor(actor)
+    unknown = sorted(set(changes) - set(FIELDS))
+    if unknown:
+        raise Invalid(f"unknown patient field(s) {', '.join(unknown)}; allowed: {FIELDS}")
+    if not changes:
+        raise Invalid(f"no field to update; allowed: {', '.join(FIELDS)}")
+    try:
+        with db.write() as session:
+            patient = require(session, actor, patient_id, lock=True)
+            current = {name: getattr(patient, name) for name in FIELDS}
+            fields = _checked({**current, **changes})
+            changed = [name for name in FIELDS if fields[name] != current[name]]
+            if not changed:
+                return patient
+            if "code" in changed and _code_taken(
+                session, patient.owner_id, fields["code"], other_than=patient.id
+            ):
+                raise _duplicate(fields["code"])
+            for name in changed:
+                setattr(patient, name, fields[name])
+            session.flush()
+            audit.record(
+                session,
+                actor,
+                "patient",
+                patient.id,
+                "update",
+                {name: current[name] for name in changed},
+                {name: fields[name] for name in changed},
+            )
+    except IntegrityError:
+        raise _duplicate(str(changes.get("code"))) from None
+    return patient
+
+
+def delete_patient(db: Database, actor: User, patient_id: int) -> Patient:
+    """Soft delete: the row stays (``deleted_at`` set) and is hidden from lists and gets."""
+    validate.actor(actor)
+    with db.write() as session:
+        patient = require(session, actor, patient_id, lock=True)
+        old = snapshot(patient)
+        patient.deleted_at = utcnow()
+        session.flush()
+        audit.record(session, actor, "patient", patient.id, "delete", old, snapshot(patient))
+    return patient

@@ -1,0 +1,357 @@
+"""The REST API over real HTTP: `exogait serve` as a process, on SQLite and on PostgreSQL."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+import pytest
+
+from exogait.models.learning import LearnSpec
+from exogait.models.patient import Patient
+from exogait.server.runner import EpisodePool, LearningJob
+
+EXOGAIT = str(Path(sys.executable).with_name("exogait"))
+API = "/api/v1"
+SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def add_user(db_url: str, name: str, role: str) -> str:
+    out = subprocess.run(
+        [EXOGAIT, "users", "add", name, "--role", role, "--db", db_url],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    return out.stdout.strip().splitlines()[-1]
+
+
+@dataclass
+class Server:
+    db_url: str
+    port: int = field(default_factory=free_port)
+    proc: subprocess.Popen | None = None
+    queue_size: int = 8
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(
+            [
+                EXOGAIT,
+                "serve",
+                "--port",
+                str(self.port),
+                "--db",
+                self.db_url,
+                "--workers",
+                "2",
+                "--queue-size",
+                str(self.queue_size),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"exogait serve exited: {self.proc.stdout.read()}")
+            try:
+                if httpx.get(f"{self.url}/health", timeout=1).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        raise RuntimeError("exogait serve did not start")
+
+    def kill(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=30)
+
+    def stop(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+@pytest.fixture
+def stack(db_url: str) -> Iterator[tuple[Server, dict[str, httpx.Client]]]:
+    tokens = {
+        "alice": add_user(db_url, "alice", "clinician"),
+        "bob": add_user(db_url, "bob", "clinician"),
+        "root": add_user(db_url, "root", "admin"),
+    }
+    server = Server(db_url)
+    server.start()
+    clients = {
+        name: httpx.Client(
+            base_url=server.url, headers={"Authorization": f"Bearer {tok}"}, timeout=120
+        )
+        for name, tok in tokens.items()
+    }
+    clients["anonymous"] = httpx.Client(base_url=server.url, timeout=30)
+    try:
+        yield server, clients
+    finally:
+        for c in clients.values():
+            c.close()
+        server.stop()
+
+
+def make_patient(client: httpx.Client, code: str = "P001") -> dict:
+    r = client.post(f"{API}/patients", json={"code": code, "mass_kg": 75, "height_m": 1.75})
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def sse_events(client: httpx.Client, job_id: int) -> list[tuple[str, dict]]:
+    events = []
+    with client.stream("GET", f"{API}/jobs/{job_id}/events") as r:
+        assert r.status_code == 200
+        assert r.headers["content-type"].startswith("text/event-stream")
+        kind = None
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: "):
+                events.append((kind, json.loads(line[6:])))
+                if kind == "end":
+                    break
+    return events
+
+
+def wait_for(client: httpx.Client, job_id: int, statuses: set[str], timeout: float = 240) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"{API}/jobs/{job_id}").json()
+        if job["status"] in statuses:
+            return job
+        time.sleep(0.3)
+    raise AssertionError(f"job {job_id} never reached {statuses}: {job['status']}")
+
+
+def test_health_and_docs_need_no_token(stack) -> None:
+    _, c = stack
+    assert c["anonymous"].get("/health").json()["status"] == "ok"
+    assert c["anonymous"].get("/docs").status_code == 200
+    assert "/api/v1/jobs" in c["anonymous"].get("/openapi.json").json()["paths"]
+
+
+def test_auth(stack, db_url: str) -> None:
+    _, c = stack
+    assert c["anonymous"].get(f"{API}/patients").status_code == 401
+    bad = c["anonymous"].get(f"{API}/patients", headers={"Authorization": "Bearer nope"})
+    assert bad.status_code == 401
+    p = make_patient(c["alice"])
+    assert c["alice"].get(f"{API}/patients/{p['id']}").status_code == 200
+    assert c["bob"].get(f"{API}/patients/{p['id']}").status_code == 404  # not 403
+    assert c["bob"].get(f"{API}/patients").json() == []
+    assert [x["id"] for x in c["root"].get(f"{API}/patients").json()] == [p["id"]]
+    subprocess.run([EXOGAIT, "users", "revoke", "bob", "--db", db_url], check=True, timeout=60)
+    assert c["bob"].get(f"{API}/patients").status_code == 401
+
+
+def test_patient_crud_and_soft_delete(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    r = c["alice"].patch(f"{API}/patients/{p['id']}", json={"mass_kg": 80, "notes": "T10"})
+    assert r.status_code == 200 and r.json()["mass_kg"] == 80
+    assert (
+        c["alice"]
+        .post(f"{API}/patients", json={"code": "P001", "mass_kg": 70, "height_m": 1.7})
+        .status_code
+        == 409
+    )
+    assert c["alice"].delete(f"{API}/patients/{p['id']}").status_code == 204
+    assert c["alice"].get(f"{API}/patients").json() == []
+    assert c["alice"].get(f"{API}/patients/{p['id']}").status_code == 404
+
+
+def test_profiles_are_versioned_and_trajectory(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    base = f"{API}/patients/{p['id']}/profiles"
+    v1 = c["alice"].post(base, json={"k": 1.53, "t": 0.13, "slope_deg": 6}).json()
+    v2 = c["alice"].post(base, json={"k": 1.6, "t": 0.12, "slope_deg": 6}).json()
+    assert (v1["version"], v2["version"]) == (1, 2)
+    versions = c["alice"].get(base).json()
+    assert [v["is_active"] for v in sorted(versions, key=lambda v: v["version"])] == [False, True]
+    assert c["alice"].get(f"{base}/1").json()["k"] == 1.53  # old version intact
+    assert c["alice"].post(f"{base}/1/activate").json()["is_active"]
+    assert not c["alice"].get(f"{base}/2").json()["is_active"]
+    assert c["bob"].get(base).status_code == 404
+    traj = c["alice"].get(f"{API}/profiles/{v1['id']}/trajectory", params={"format": "json"})
+    assert traj.status_code == 200, traj.text
+    data = traj.json()
+    assert data["rate_hz"] == 100 and data["stable"]
+    assert len(data["hip_r"]) == len(data["t"]) > 300
+    csv = c["alice"].get(f"{API}/profiles/{v1['id']}/trajectory", params={"format": "csv"})
+    lines = csv.text.strip().splitlines()
+    assert lines[0] == "t_s,hip_r_rad,knee_r_rad,hip_l_rad,knee_l_rad"
+    assert len(lines) == len(data["t"]) + 1
+    assert c["bob"].get(f"{API}/profiles/{v1['id']}/trajectory").status_code == 404
+
+
+def test_episode(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    r = c["alice"].post(
+        f"{API}/episodes", json={"patient_id": p["id"], "n_steps": 2, "slope_deg": 6}
+    )
+    assert r.status_code == 200, r.text
+    assert r.json()["m"] == 2 and len(r.json()["steps"]) == 2
+    assert c["bob"].post(f"{API}/episodes", json={"patient_id": p["id"]}).status_code == 404
+
+
+def test_job_end_to_end_events_and_profile(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    manual = (
+        c["alice"]
+        .post(f"{API}/patients/{p['id']}/profiles", json={"k": 1.5, "t": 0.1, "slope_deg": 6})
+        .json()
+    )
+    r = c["alice"].post(f"{API}/jobs", json={"patient_id": p["id"], **SMALL_JOB, "n_updates": 2})
+    assert r.status_code == 202, r.text
+    job_id = r.json()["id"]
+    events = sse_events(c["alice"], job_id)
+    updates = [e for k, e in events if k == "update"]
+    assert [e["index"] for e in updates] == list(range(len(updates)))
+    assert events[-1][0] == "end" and events[-1][1]["status"] == "succeeded"
+    job = wait_for(c["alice"], job_id, {"succeeded"})
+    assert len(job["history"]) == len(updates)
+    assert c["bob"].get(f"{API}/jobs/{job_id}").status_code == 404
+    saved = c["alice"].post(f"{API}/jobs/{job_id}/profile", json={})
+    assert saved.status_code == 201, saved.text
+    assert saved.json()["version"] == 2 and saved.json()["job_id"] == job_id
+    assert saved.json()["k"] == pytest.approx(job["result"]["theta"][0])
+    old = c["alice"].get(f"{API}/patients/{p['id']}/profiles/1").json()
+    assert old == manual | {"is_active": False}
+    # a finished job's events replay from the database
+    replay = sse_events(c["alice"], job_id)
+    assert [k for k, _ in replay] == ["update"] * len(updates) + ["end"]
+
+
+def test_kill_9_mid_job_then_resume(stack) -> None:
+    server, c = stack
+    p = make_patient(c["alice"])
+    prof = (
+        c["alice"]
+        .post(f"{API}/patients/{p['id']}/profiles", json={"k": 1.5, "t": 0.1, "slope_deg": 6})
+        .json()
+    )
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 8}
+    job_id = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    deadline = time.monotonic() + 120
+    while not c["alice"].get(f"{API}/jobs/{job_id}").json()["history"]:
+        assert time.monotonic() < deadline
+        time.sleep(0.2)
+    server.kill()
+    server.start()
+    job = c["alice"].get(f"{API}/jobs/{job_id}").json()
+    assert job["status"] == "interrupted"
+    done_before = len(job["history"])
+    assert done_before >= 1
+    assert c["alice"].get(f"{API}/patients/{p['id']}").json()["code"] == "P001"
+    assert c["alice"].get(f"{API}/patients/{p['id']}/profiles/1").json() == prof
+    assert c["alice"].post(f"{API}/jobs/{job_id}/resume").status_code == 202
+    job = wait_for(c["alice"], job_id, {"succeeded"})
+    # the resumed history equals an uninterrupted run of the same spec
+    learn = LearnSpec(
+        **{k: v for k, v in SMALL_JOB.items()},
+        n_updates=8,
+        patient=Patient(mass_kg=75, height_m=1.75),
+    )
+    expected = [u.to_dict() for u in LearningJob(learn, EpisodePool(1)).run().history]
+    assert job["history"] == json.loads(json.dumps(expected))
+
+
+def test_full_queue_answers_429(db_url: str) -> None:
+    token = add_user(db_url, "carol", "clinician")
+    server = Server(db_url, queue_size=1)
+    server.start()
+    try:
+        with httpx.Client(
+            base_url=server.url, timeout=60, headers={"Authorization": f"Bearer {token}"}
+        ) as c:
+            p = make_patient(c)
+            spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 30}
+            first = c.post(f"{API}/jobs", json=spec)
+            wait_for(c, first.json()["id"], {"running"})
+            second = c.post(f"{API}/jobs", json=spec)
+            assert second.status_code == 202
+            third = c.post(f"{API}/jobs", json=spec)
+            assert third.status_code == 429
+            assert int(third.headers["Retry-After"]) > 0
+            assert c.get(f"{API}/jobs/{second.json()['id']}").json()["status"] == "queued"
+            assert c.post(f"{API}/jobs/{first.json()['id']}/cancel").status_code == 200
+            assert wait_for(c, first.json()["id"], {"cancelled"}, 120)["status"] == "cancelled"
+            c.post(f"{API}/jobs/{second.json()['id']}/cancel")
+            wait_for(c, second.json()["id"], {"cancelled"}, 120)
+    finally:
+        server.stop()
+
+
+BAD_REQUESTS = [
+    ("post", "/patients", {"code": "X", "mass_kg": "nan", "height_m": 1.7}, "mass_kg"),
+    ("post", "/patients", {"code": "X", "mass_kg": 500, "height_m": 1.7}, "mass_kg"),
+    ("post", "/patients", {"code": "X", "mass_kg": 70, "height_m": 1.7, "extra": 1}, "extra"),
+    ("post", "/patients", {"code": "a b", "mass_kg": 70, "height_m": 1.7}, "code"),
+    ("patch", "/patients/{pid}", {"height_m": 9}, "height_m"),
+    ("post", "/patients/{pid}/profiles", {"k": 1.5, "t": 0.1, "slope_deg": 25}, "slope_deg"),
+    ("post", "/patients/{pid}/profiles", {"k": 1e9, "t": 0.1, "slope_deg": 5}, "k"),
+    (
+        "post",
+        "/patients/{pid}/profiles",
+        {"k": 1.5, "t": 0.1, "slope_deg": 5, "weights": {"w1": -1}},
+        "weights.w1",
+    ),
+    ("post", "/episodes", {"k": "inf"}, "k"),
+    ("post", "/episodes", {"n_steps": 0}, "n_steps"),
+    ("post", "/episodes", {"cost_form": "raw"}, "cost_form"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "n_rollouts": 1}, "n_rollouts"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "lam": 0}, "lam"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [-1, 0.1]}, "sigma.0"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "n_updates": 0}, "n_updates"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 9, "t0": 0.1}, "k0"),
+    ("get", "/profiles/1/trajectory?format=xml", None, "format"),
+    ("get", "/patients/abc", None, "patient_id"),
+]
+
+
+def test_bad_input_is_422_naming_the_field(stack) -> None:
+    _, c = stack
+    pid = make_patient(c["alice"])["id"]
+    for method, path, body, field_name in BAD_REQUESTS:
+        url = API + path.format(pid=pid)
+        r = c["alice"].request(method, url, json=body)
+        assert r.status_code == 422, (path, body, r.status_code, r.text)
+        fields = [e["field"] for e in r.json()["detail"]]
+        assert any(f.endswith(field_name) for f in fields), (path, fields)
+    # malformed JSON is a 422 too, never a 500
+    r = c["alice"].post(
+        f"{API}/patients", content=b"{not json", headers={"content-type": "application/json"}
+    )
+    assert r.status_code == 422

@@ -1,0 +1,668 @@
+"""exogait.sessions against SQLite and PostgreSQL (the ``db_url`` / ``db`` fixtures)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import asdict
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.runtime.migration import MigrationContext
+from sqlalchemy import event, inspect, text
+from sqlalchemy.exc import IntegrityError
+
+from exogait.models.cost import CostWeights
+from exogait.models.episode import EpisodeSpec
+from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
+from exogait.models.patient import Patient as Body
+from exogait.sessions import (
+    Conflict,
+    Database,
+    Forbidden,
+    Invalid,
+    NotFound,
+    audit,
+    episodes,
+    jobs,
+    migrate,
+    patients,
+    profiles,
+    resolve_url,
+    users,
+)
+from exogait.sessions import db as dbmod
+from exogait.sessions.tables import Base
+
+TABLES = {"users", "patients", "profiles", "jobs", "episodes", "audit_log"}
+GAIT = {"n_steps": 6, "cost_form": "normalised"}
+
+
+def three_users(db: Database):
+    alice, _ = users.create_user(db, "alice", "clinician")
+    bob, _ = users.create_user(db, "bob", "clinician")
+    root, _ = users.create_user(db, "root", "admin")
+    return alice, bob, root
+
+
+def new_patient(db: Database, owner, code: str = "P-001", **fields):
+    values = {"mass_kg": 72.0, "height_m": 1.76, "notes": "left hemiparesis", **fields}
+    return patients.create_patient(db, owner, code=code, **values)
+
+
+def new_version(db: Database, actor, patient_id: int, k: float, **kw):
+    return profiles.create_version(
+        db,
+        actor,
+        patient_id,
+        k=k,
+        t=0.13,
+        slope_deg=12.0,
+        weights=(0.5, 0.25, 0.25),
+        gait=GAIT,
+        **kw,
+    )
+
+
+def update_record(index: int) -> UpdateRecord:
+    summary = EpisodeSummary(
+        k=1.53 + index / 10,
+        t=0.13,
+        cost=0.1 + 0.2,  # not exactly representable: checks the exact float round trip
+        m=6,
+        crutch_load_n=None,
+        pitch_variance_deg2=3.25,
+        step_length_m=0.147,
+        fall=None,
+        step_costs=(0.05, 0.25),
+    )
+    return UpdateRecord(index, (1.53, 0.13), summary, (summary, summary), (1.5, 0.12), (0.25, 0.09))
+
+
+def checkpoint_after(records: list[UpdateRecord]) -> dict:
+    state = Learner(LearnSpec()).state_dict()
+    return {**state, "history": [r.to_dict() for r in records]}
+
+
+def as_json(value):
+    """``value`` after a JSON round trip (tuples become lists), as the database returns it."""
+    return json.loads(json.dumps(value))
+
+
+# --- the database itself ------------------------------------------------------------------------
+
+
+def test_migrations_create_all_tables_and_are_idempotent(db_url: str) -> None:
+    engine = dbmod.make_engine(db_url)
+    try:
+        assert set(inspect(engine).get_table_names()) == set()
+        assert dbmod.current_revision(db_url) is None
+        migrate(db_url)
+        assert set(inspect(engine).get_table_names()) == TABLES | {"alembic_version"}
+        assert dbmod.current_revision(db_url) == dbmod.head_revision()
+        migrate(db_url)  # a second start migrates nothing and breaks nothing
+        assert dbmod.current_revision(db_url) == dbmod.head_revision()
+        with engine.connect() as connection:
+            assert connection.execute(text("SELECT count(*) FROM alembic_version")).scalar() == 1
+            # the hand-written migration builds exactly the schema of the ORM tables
+            assert compare_metadata(MigrationContext.configure(connection), Base.metadata) == []
+    finally:
+        engine.dispose()
+
+
+def test_servers_starting_together_migrate_once(db_url: str) -> None:
+    code = "import sys; from exogait.sessions import migrate; migrate(sys.argv[1])"
+    other = subprocess.Popen(
+        [sys.executable, "-c", code, db_url], stderr=subprocess.PIPE, text=True
+    )
+    time.sleep(0.4)  # let it get going (its imports take most of a second)
+    migrate(db_url)  # this process starts at about the same time
+    _, stderr = other.communicate(timeout=60)
+    assert other.returncode == 0, stderr
+    assert dbmod.current_revision(db_url) == dbmod.head_revision()
+
+
+def test_resolve_url(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.delenv(dbmod.ENV_VAR, raising=False)
+    default = tmp_path / ".local/share/exogait/exogait.sqlite3"
+    assert resolve_url(None) == f"sqlite:///{default}"
+    assert default.parent.is_dir()
+    monkeypatch.setenv(dbmod.ENV_VAR, "postgres://u@127.0.0.1:5432/clinic")
+    assert resolve_url(None) == "postgresql+psycopg://u@127.0.0.1:5432/clinic"
+    explicit = tmp_path / "other/x.sqlite3"
+    assert resolve_url(str(explicit)) == f"sqlite:///{explicit}"  # the argument wins
+    assert (tmp_path / "other").is_dir()
+    url = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+    assert resolve_url(url) == url
+    for bad, words in [
+        ("mysql://u@h/db", "only sqlite and postgresql"),
+        ("sqlite://", "in-memory"),
+        ("sqlite:///:memory:", "in-memory"),
+        ("postgresql+psycopg2://u@h/db", "psycopg 3"),
+        ("", "non-empty"),
+    ]:
+        with pytest.raises(Invalid, match=words):
+            resolve_url(bad)
+
+
+def test_sqlite_runs_in_wal_mode_with_foreign_keys(tmp_path: Path) -> None:
+    with dbmod.open_database(str(tmp_path / "x.sqlite3")) as db:
+        with db.engine.connect() as connection:
+            assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+            assert connection.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
+            assert connection.exec_driver_sql("PRAGMA busy_timeout").scalar() == 30000
+        with pytest.raises(IntegrityError), db.write() as session:
+            session.execute(
+                text(
+                    "INSERT INTO patients (owner_id, code, mass_kg, height_m, notes, created_at)"
+                    " VALUES (999, 'X', 70, 1.7, '', '2025-01-01 00:00:00')"
+                )
+            )
+
+
+def test_timestamps_are_utc(db: Database) -> None:
+    before = datetime.now(UTC)
+    alice, _ = users.create_user(db, "alice", "clinician")
+    patient = new_patient(db, alice)
+    stored = patients.get_patient(db, alice, patient.id)
+    assert stored is not None
+    for value in (alice.created_at, stored.created_at, users.get_user(db, alice.id).created_at):
+        assert value.tzinfo is not None and value.utcoffset() == timedelta(0)
+        assert before - timedelta(seconds=1) <= value <= datetime.now(UTC)
+    assert stored.created_at == patient.created_at
+
+
+# --- users and tokens ---------------------------------------------------------------------------
+
+
+def test_tokens_are_stored_only_as_hashes(db: Database) -> None:
+    alice, token = users.create_user(db, "alice", "clinician")
+    root, root_token = users.create_user(db, "root", "admin")
+    assert len(token) >= 43 and token != root_token
+    with db.engine.connect() as connection:
+        rows = connection.execute(text("SELECT * FROM users")).all()
+    dump = repr(rows)
+    assert token not in dump and root_token not in dump
+    assert alice.token_hash == hashlib.sha256(token.encode()).hexdigest()
+    assert alice.token_hash in dump
+
+    assert users.authenticate(db, token).name == "alice"
+    assert users.authenticate(db, root_token).role == "admin"
+    for wrong in (token[:-1], token + "x", "", None, alice.token_hash, "x" * 10_000):
+        assert users.authenticate(db, wrong) is None
+
+    revoked = users.revoke_token(db, "alice")
+    assert revoked.revoked_at is not None
+    assert users.authenticate(db, token) is None
+    assert users.authenticate(db, root_token) is not None  # only alice's token
+    with pytest.raises(Forbidden, match="revoked"):
+        new_patient(db, revoked)
+
+    _, fresh = users.rotate_token(db, "alice")
+    assert users.authenticate(db, fresh).name == "alice"
+    assert users.authenticate(db, token) is None
+    _, newer = users.rotate_token(db, "root")
+    assert users.authenticate(db, root_token) is None and users.authenticate(db, newer)
+    with pytest.raises(NotFound, match="nobody"):
+        users.revoke_token(db, "nobody")
+    assert [u.name for u in users.list_users(db)] == ["alice", "root"]
+
+
+# --- patients -----------------------------------------------------------------------------------
+
+
+def test_clinicians_see_only_their_patients(db: Database) -> None:
+    alice, bob, root = three_users(db)
+    mine = new_patient(db, alice, "A-1")
+    theirs = new_patient(db, bob, "B-1")
+    new_patient(db, bob, "A-1")  # codes are unique per clinician only
+
+    assert [p.code for p in patients.list_patients(db, alice)] == ["A-1"]
+    assert [p.id for p in patients.list_patients(db, bob)] == [theirs.id, theirs.id + 1]
+    assert len(patients.list_patients(db, root)) == 3
+    assert patients.get_patient(db, bob, mine.id) is None
+    assert patients.get_patient(db, alice, mine.id).code == "A-1"
+    assert patients.get_patient(db, root, mine.id).owner_id == alice.id
+    assert patients.get_patient(db, alice, 10_000) is None
+
+    with pytest.raises(NotFound):
+        patients.update_patient(db, bob, mine.id, notes="mine now")
+    with pytest.raises(NotFound):
+        patients.delete_patient(db, bob, mine.id)
+    with pytest.raises(NotFound):
+        new_version(db, bob, mine.id, 1.5)
+    with pytest.raises(NotFound):
+        profiles.list_versions(db, bob, mine.id)
+    with pytest.raises(NotFound):
+        jobs.create_job(db, bob, LearnSpec(), patient_id=mine.id)
+    assert patients.get_patient(db, alice, mine.id).notes == "left hemiparesis"
+
+    # an admin may act on any patient and create one for a clinician; a clinician may not
+    patients.update_patient(db, root, mine.id, notes="checked by admin")
+    assert patients.get_patient(db, alice, mine.id).notes == "checked by admin"
+    made = new_patient(db, root, "A-2", owner_id=alice.id)
+    assert made.owner_id == alice.id and patients.get_patient(db, alice, made.id)
+    with pytest.raises(Forbidden):
+        new_patient(db, bob, "B-9", owner_id=alice.id)
+
+
+def test_soft_delete_hides_the_patient_but_keeps_the_row(db: Database) -> None:
+    alice, _, root = three_users(db)
+    patient = new_patient(db, alice)
+    new_version(db, alice, patient.id, 1.5)
+    deleted = patients.delete_patient(db, alice, patient.id)
+    assert deleted.deleted_at is not None
+
+    assert patients.list_patients(db, alice) == []
+    assert patients.list_patients(db, root) == []
+    assert patients.get_patient(db, alice, patient.id) is None
+    assert [p.id for p in patients.list_patients(db, alice, include_deleted=True)] == [patient.id]
+    assert patients.get_patient(db, alice, patient.id, include_deleted=True).code == "P-001"
+    with db.engine.connect() as connection:
+        row = connection.execute(
+            text("SELECT code, deleted_at FROM patients WHERE id = :id"), {"id": patient.id}
+        ).one()
+    assert row.code == "P-001" and row.deleted_at is not None
+    # its profile versions stay readable when asked for
+    assert len(profiles.list_versions(db, alice, patient.id, include_deleted=True)) == 1
+
+    for change in (
+        lambda: patients.delete_patient(db, alice, patient.id),
+        lambda: patients.update_patient(db, alice, patient.id, mass_kg=80.0),
+        lambda: new_version(db, alice, patient.id, 1.6),
+    ):
+        with pytest.raises(NotFound, match="deleted"):
+            change()
+
+
+def test_patient_update_changes_fields_and_audits_old_and_new(db: Database) -> None:
+    alice, _, root = three_users(db)
+    patient = new_patient(db, alice, thigh_length_m=0.43)
+    updated = patients.update_patient(
+        db, alice, patient.id, mass_kg=70.5, thigh_length_m=None, notes="after rehab"
+    )
+    assert (updated.mass_kg, updated.thigh_length_m, updated.notes) == (70.5, None, "after rehab")
+    body = patients.get_patient(db, alice, patient.id).body()
+    assert body == Body(mass_kg=70.5, height_m=1.76)
+    # giving the current values changes nothing and writes no audit row
+    patients.update_patient(db, alice, patient.id, mass_kg=70.5)
+    patients.delete_patient(db, root, patient.id)
+
+    entries = audit.list_entries(db, entity="patient", entity_id=patient.id)
+    assert [(e.action, e.actor_id) for e in entries] == [
+        ("create", alice.id),
+        ("update", alice.id),
+        ("delete", root.id),
+    ]
+    create, change, delete = entries
+    assert create.old is None and create.new["mass_kg"] == 72.0 and create.new["code"] == "P-001"
+    assert change.old == {"mass_kg": 72.0, "thigh_length_m": 0.43, "notes": "left hemiparesis"}
+    assert change.new == {"mass_kg": 70.5, "thigh_length_m": None, "notes": "after rehab"}
+    assert delete.old["deleted_at"] is None and delete.new["deleted_at"] is not None
+    assert all(e.at.tzinfo is not None for e in entries)
+
+
+# --- profiles -----------------------------------------------------------------------------------
+
+
+def test_profiles_are_append_only_with_one_active_version(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    patient = new_patient(db, alice)
+    other = new_patient(db, alice, "P-002")
+    v1 = new_version(db, alice, patient.id, 1.50)
+    v2 = new_version(db, alice, patient.id, 1.60)
+    v3 = new_version(db, alice, patient.id, 1.70, activate=False)
+    assert [v.version for v in (v1, v2, v3)] == [1, 2, 3]
+    assert new_version(db, alice, other.id, 2.0).version == 1  # numbered per patient
+
+    def state():
+        versions = profiles.list_versions(db, alice, patient.id)
+        return [(v.version, v.k, v.is_active) for v in versions]
+
+    assert state() == [(1, 1.50, False), (2, 1.60, True), (3, 1.70, False)]
+    assert profiles.get_active(db, alice, patient.id).version == 2
+
+    activated = profiles.activate(db, alice, patient.id, 3)
+    assert activated.is_active and activated.version == 3
+    assert state() == [(1, 1.50, False), (2, 1.60, False), (3, 1.70, True)]
+    profiles.activate(db, alice, patient.id, 1)
+    assert state() == [(1, 1.50, True), (2, 1.60, False), (3, 1.70, False)]
+    assert profiles.get_active(db, alice, other.id).version == 1  # the other patient untouched
+
+    # old versions are readable and unchanged apart from the flag
+    old = profiles.get_version(db, alice, patient.id, 2)
+    for name in ("id", "k", "t", "slope_deg", "gait", "created_at", "created_by", "job_id"):
+        assert getattr(old, name) == getattr(v2, name)
+    assert old.weights == (0.5, 0.25, 0.25) and old.gait == GAIT
+    assert profiles.get_profile(db, alice, v3.id).version == 3
+    assert profiles.get_version(db, alice, patient.id, 9) is None
+    with pytest.raises(NotFound, match="version 9"):
+        profiles.activate(db, alice, patient.id, 9)
+
+    # the database itself refuses a second active version
+    with pytest.raises(IntegrityError), db.write() as session:
+        session.execute(text("UPDATE profiles SET is_active = :t"), {"t": True})
+    with db.engine.connect() as connection:
+        assert (
+            connection.execute(
+                text("SELECT count(*) FROM profiles WHERE patient_id = :p AND is_active = :t"),
+                {"p": patient.id, "t": True},
+            ).scalar()
+            == 1
+        )
+
+    with pytest.raises(Invalid, match="first profile version"):
+        new_version(db, alice, new_patient(db, alice, "P-003").id, 1.5, activate=False)
+
+
+def test_profile_audit_records_create_and_activate(db: Database) -> None:
+    alice, _, root = three_users(db)
+    patient = new_patient(db, alice)
+    v1 = new_version(db, alice, patient.id, 1.5)
+    v2 = new_version(db, alice, patient.id, 1.6)
+    profiles.activate(db, root, patient.id, 1)
+    profiles.activate(db, root, patient.id, 1)  # already active: no change, no row
+
+    entries = audit.list_entries(db, entity="profile")
+    assert [(e.action, e.entity_id, e.actor_id) for e in entries] == [
+        ("create", v1.id, alice.id),
+        ("activate", v1.id, alice.id),
+        ("create", v2.id, alice.id),
+        ("activate", v2.id, alice.id),
+        ("activate", v1.id, root.id),
+    ]
+    assert entries[0].old is None
+    assert entries[0].new["k"] == 1.5 and entries[0].new["weights"] == [0.5, 0.25, 0.25]
+    assert entries[0].new["gait"] == GAIT and entries[0].new["version"] == 1
+    assert (entries[1].old, entries[1].new) == ({"active_version": None}, {"active_version": 1})
+    assert (entries[3].old, entries[3].new) == ({"active_version": 1}, {"active_version": 2})
+    assert (entries[4].old, entries[4].new) == ({"active_version": 2}, {"active_version": 1})
+
+
+def test_concurrent_saves_get_distinct_versions(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    patient = new_patient(db, alice)
+    errors: list[BaseException] = []
+
+    def save(i: int) -> None:
+        try:
+            for j in range(3):
+                new_version(db, alice, patient.id, 1.0 + i / 10 + j / 100)
+        except BaseException as exc:  # reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=save, args=(i,)) for i in range(6)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert errors == []
+    versions = profiles.list_versions(db, alice, patient.id)
+    assert [v.version for v in versions] == list(range(1, 19))
+    assert sum(v.is_active for v in versions) == 1
+
+
+def test_a_profile_can_record_its_job(db: Database) -> None:
+    alice, bob, _ = three_users(db)
+    patient = new_patient(db, alice)
+    job = jobs.create_job(db, alice, LearnSpec(), patient_id=patient.id)
+    assert new_version(db, alice, patient.id, 1.5, job_id=job.id).job_id == job.id
+    other = new_patient(db, alice, "P-002")
+    with pytest.raises(Invalid, match="belongs to patient"):
+        new_version(db, alice, other.id, 1.5, job_id=job.id)
+    bobs = new_patient(db, bob, "B-1")
+    with pytest.raises(NotFound, match="no job"):
+        new_version(db, bob, bobs.id, 1.5, job_id=job.id)
+
+
+# --- jobs ---------------------------------------------------------------------------------------
+
+
+def test_job_updates_store_history_and_checkpoint_together(db: Database) -> None:
+    alice, bob, root = three_users(db)
+    spec = LearnSpec(n_updates=3, seed=7)
+    job = jobs.create_job(db, alice, spec)
+    assert (job.status, job.history, job.checkpoint, job.started_at) == ("queued", [], None, None)
+    assert jobs.get_job(db, alice, job.id).learn_spec() == spec
+    assert jobs.get_job(db, bob, job.id) is None and jobs.get_job(db, root, job.id)
+    assert [j.id for j in jobs.list_jobs(db, alice)] == [job.id] and jobs.list_jobs(db, bob) == []
+
+    with pytest.raises(Conflict, match="not running"):
+        jobs.append_update(db, job.id, update_record(0).to_dict(), checkpoint_after([]))
+    running = jobs.set_status(db, job.id, "running")
+    assert running.started_at is not None and running.finished_at is None
+
+    records = [update_record(0), update_record(1)]
+    jobs.append_update(db, job.id, records[0].to_dict(), checkpoint_after(records[:1]))
+    stored = jobs.append_update(db, job.id, records[1].to_dict(), checkpoint_after(records))
+    assert len(stored.history) == 2
+
+    loaded = jobs.load_job(db, job.id)
+    assert [UpdateRecord.from_dict(r) for r in loaded.history] == records
+    assert loaded.checkpoint == as_json(checkpoint_after(records))
+    assert loaded.history[0]["evaluation"]["cost"] == 0.1 + 0.2  # floats exact
+    # the checkpoint resumes the learner exactly (numpy's 128-bit RNG state survives)
+    resumed = Learner.from_state_dict(loaded.checkpoint)
+    assert as_json(resumed.state_dict()) == as_json(checkpoint_after(records))
+
+    # out of order, inconsistent or failing writes change neither history nor checkpoint
+    with pytest.raises(Conflict, match="next index is 2"):
+        jobs.append_update(db, job.id, records[0].to_dict(), checkpoint_after(records))
+    with pytest.raises(Invalid, match="checkpoint holds 2"):
+        jobs.append_update(db, job.id, update_record(2).to_dict(), checkpoint_after(records))
+    with pytest.raises(Invalid, match="finite"):
+        jobs.append_update(db, job.id, update_record(2).to_dict(), {"x": math.nan})
+
+    def fail_commit(session) -> None:
+        raise RuntimeError("power cut")
+
+    event.listen(db._sessions, "before_commit", fail_commit)
+    try:
+        third = [*records, update_record(2)]
+        with pytest.raises(RuntimeError, match="power cut"):
+            jobs.append_update(db, job.id, third[2].to_dict(), checkpoint_after(third))
+    finally:
+        event.remove(db._sessions, "before_commit", fail_commit)
+    after = jobs.load_job(db, job.id)
+    assert after.history == loaded.history and after.checkpoint == loaded.checkpoint
+
+    done = jobs.set_status(db, job.id, "succeeded", result={"theta": [1.5, 0.12]})
+    assert done.finished_at is not None and done.result == {"theta": [1.5, 0.12]}
+    with pytest.raises(Conflict, match="final"):
+        jobs.set_status(db, job.id, "queued")
+    with pytest.raises(Conflict, match="not running"):
+        jobs.append_update(db, job.id, update_record(2).to_dict(), checkpoint_after(third))
+
+
+def test_job_status_transitions(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    job = jobs.create_job(db, alice, LearnSpec())
+    with pytest.raises(Conflict, match="queued"):
+        jobs.set_status(db, job.id, "succeeded", result={})
+    with pytest.raises(Invalid, match="needs a result"):
+        jobs.set_status(db, job.id, "succeeded")
+    with pytest.raises(Invalid, match="error message"):
+        jobs.set_status(db, job.id, "failed")
+    with pytest.raises(Invalid, match="status must be one of"):
+        jobs.set_status(db, job.id, "paused")
+    jobs.set_status(db, job.id, "running")
+    with pytest.raises(Conflict, match="not running"):
+        jobs.set_status(db, job.id, "running")
+    failed = jobs.set_status(db, job.id, "failed", error="episode worker died")
+    assert (failed.status, failed.error) == ("failed", "episode worker died")
+    requeued = jobs.set_status(db, job.id, "queued")  # resume
+    assert (requeued.error, requeued.finished_at) == (None, None)
+    jobs.set_status(db, job.id, "running")
+    assert jobs.set_status(db, job.id, "cancelled").status == "cancelled"
+    assert jobs.set_status(db, job.id, "queued").status == "queued"
+    assert jobs.set_status(db, job.id, "cancelled").finished_at is not None
+    with pytest.raises(NotFound):
+        jobs.set_status(db, 9999, "running")
+    never_ran = jobs.create_job(db, alice, LearnSpec())  # e.g. its checkpoint would not load
+    assert jobs.set_status(db, never_ran.id, "failed", error="bad checkpoint").status == "failed"
+    assert [j.status for j in jobs.list_jobs(db, alice, status="cancelled")] == ["cancelled"]
+
+
+def test_mark_interrupted_on_startup(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    made = [jobs.create_job(db, alice, LearnSpec()) for _ in range(4)]
+    queued, running, succeeded, failed = (j.id for j in made)
+    for job_id in (running, succeeded, failed):
+        jobs.set_status(db, job_id, "running")
+    records = [update_record(0)]
+    jobs.append_update(db, running, records[0].to_dict(), checkpoint_after(records))
+    jobs.set_status(db, succeeded, "succeeded", result={"theta": [1.0, 0.1]})
+    jobs.set_status(db, failed, "failed", error="boom")
+
+    assert jobs.mark_interrupted_on_startup(db) == [queued, running]
+    status = {j.id: j.status for j in jobs.list_jobs(db, alice)}
+    assert status == {
+        queued: "interrupted",
+        running: "interrupted",
+        succeeded: "succeeded",
+        failed: "failed",
+    }
+    interrupted = jobs.load_job(db, running)
+    assert interrupted.finished_at is not None and "server stopped" in interrupted.error
+    assert interrupted.checkpoint == as_json(checkpoint_after(records))  # ready to resume from
+    assert jobs.mark_interrupted_on_startup(db) == []
+    jobs.set_status(db, running, "queued")
+    jobs.set_status(db, running, "running")
+    record = update_record(1)
+    resumed = jobs.append_update(
+        db, running, record.to_dict(), checkpoint_after([*records, record])
+    )
+    assert len(resumed.history) == 2
+
+
+# --- episodes -----------------------------------------------------------------------------------
+
+
+def test_episodes(db: Database) -> None:
+    alice, bob, root = three_users(db)
+    patient = new_patient(db, alice)
+    spec = EpisodeSpec(k=1.4, t=0.1, slope_deg=8.0, n_steps=2, patient=Body(72.0, 1.76))
+    metrics = {"n_steps": 2, "m": 2, "cost": 0.25, "fall": None, "steps": [{"g_m": 0.14}]}
+    episode = episodes.create_episode(db, alice, spec, metrics, patient_id=patient.id)
+    stored = episodes.get_episode(db, alice, episode.id)
+    assert stored.spec == json.loads(json.dumps(asdict(spec))) and stored.metrics == metrics
+    assert stored.patient_id == patient.id
+    assert episodes.get_episode(db, bob, episode.id) is None
+    assert episodes.get_episode(db, root, episode.id) is not None
+    second = episodes.create_episode(db, alice, spec, metrics)
+    assert [e.id for e in episodes.list_episodes(db, alice)] == [second.id, episode.id]
+    assert [e.id for e in episodes.list_episodes(db, alice, patient_id=patient.id)] == [episode.id]
+    assert episodes.list_episodes(db, bob) == []
+    with pytest.raises(Invalid, match="metrics"):
+        episodes.create_episode(db, alice, spec, {"cost": math.inf})
+    with pytest.raises(Invalid, match="EpisodeSpec"):
+        episodes.create_episode(db, alice, asdict(spec), metrics)
+    with pytest.raises(NotFound):
+        episodes.create_episode(db, bob, spec, metrics, patient_id=patient.id)
+
+
+# --- durability ---------------------------------------------------------------------------------
+
+CHILD = """
+import json, os, signal, sys
+from exogait.sessions import Database, patients, users
+db = Database(sys.argv[1])
+alice = users.get_user_by_name(db, "alice")
+print(json.dumps([p.code for p in patients.list_patients(db, alice)]), flush=True)
+patients.create_patient(db, alice, code="WRITTEN-BY-CHILD", mass_kg=64.0, height_m=1.62)
+os.kill(os.getpid(), signal.SIGKILL)  # dies the moment create_patient has returned
+"""
+
+
+def test_another_process_sees_committed_data_and_a_killed_one_loses_none(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    new_patient(db, alice, "A-1")  # this process keeps its pooled connections open
+    child = subprocess.run(
+        [sys.executable, "-c", CHILD, db.url], capture_output=True, text=True, timeout=60
+    )
+    assert child.returncode == -signal.SIGKILL, child.stderr
+    assert json.loads(child.stdout) == ["A-1"]  # it saw this process's commit
+    assert [p.code for p in patients.list_patients(db, alice)] == ["A-1", "WRITTEN-BY-CHILD"]
+    assert audit.list_entries(db, entity="patient")[-1].new["code"] == "WRITTEN-BY-CHILD"
+
+
+# --- validation ---------------------------------------------------------------------------------
+
+
+def test_bad_input_raises_clear_errors(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    with pytest.raises(Invalid, match="role must be one of clinician, admin"):
+        users.create_user(db, "carol", "nurse")
+    with pytest.raises(Conflict, match="'alice' already exists"):
+        users.create_user(db, "alice", "admin")
+    with pytest.raises(Invalid, match="name must be"):
+        users.create_user(db, " ", "clinician")
+    assert [u.name for u in users.list_users(db)] == ["alice", "bob", "root"]
+
+    with pytest.raises(Invalid, match=r"mass_kg must be in \[35.0, 150.0\], got -70.0"):
+        new_patient(db, alice, mass_kg=-70.0)
+    with pytest.raises(Invalid, match="height_m must be finite"):
+        new_patient(db, alice, height_m=math.nan)
+    with pytest.raises(Invalid, match="mass_kg must be a number"):
+        new_patient(db, alice, mass_kg="70")
+    with pytest.raises(Invalid, match="code must be"):
+        new_patient(db, alice, code="")
+    patient = new_patient(db, alice)
+    with pytest.raises(Conflict, match="already used"):
+        new_patient(db, alice)
+    with pytest.raises(Invalid, match="unknown patient field"):
+        patients.update_patient(db, alice, patient.id, owner_id=2)
+    with pytest.raises(Invalid, match="no field"):
+        patients.update_patient(db, alice, patient.id)
+    with pytest.raises(Invalid, match="thigh_length_m must be in"):
+        patients.update_patient(db, alice, patient.id, thigh_length_m=1.5)
+
+    with pytest.raises(Invalid, match="k must be finite"):
+        new_version(db, alice, patient.id, math.inf)
+    with pytest.raises(Invalid, match="slope_deg must be in"):
+        profiles.create_version(
+            db, alice, patient.id, k=1.5, t=0.1, slope_deg=35.0, weights=CostWeights(), gait={}
+        )
+    with pytest.raises(Invalid, match="must not all be zero"):
+        profiles.create_version(
+            db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=(0, 0, 0), gait={}
+        )
+    with pytest.raises(Invalid, match="w2 must be >= 0"):
+        profiles.create_version(
+            db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=(1, -1, 0), gait={}
+        )
+    with pytest.raises(Invalid, match="n_steps"):
+        profiles.create_version(
+            db,
+            alice,
+            patient.id,
+            k=1.5,
+            t=0.1,
+            slope_deg=5.0,
+            weights=(1, 0, 0),
+            gait={"n_steps": 0},
+        )
+    with pytest.raises(Invalid, match="gait must be JSON"):
+        profiles.create_version(
+            db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=(1, 0, 0), gait={"x": {1}}
+        )
+    assert profiles.list_versions(db, alice, patient.id) == []  # nothing half-written
+
+    patients.delete_patient(db, alice, patient.id)
+    with pytest.raises(NotFound, match=f"patient {patient.id} was deleted"):
+        new_version(db, alice, patient.id, 1.5)
+    with pytest.raises(Invalid, match="spec must be a LearnSpec"):
+        jobs.create_job(db, alice, LearnSpec().to_dict())
+    with pytest.raises(Invalid, match="patient_id must be an integer"):
+        patients.get_patient(db, alice, "1")
+    with pytest.raises(Invalid, match="actor must be a User"):
+        patients.list_patients(db, "alice")
