@@ -89,6 +89,21 @@ def _make_active(session: Session, patient_id: int, profile_id: int) -> None:
     session.execute(update(Profile).where(Profile.id == profile_id).values(is_active=True))
 
 
+def _audit_activation(
+    session: Session, actor: User, profile: Profile, previous: Profile | None
+) -> None:
+    """Record which version was active before ``profile`` and that ``profile`` now is."""
+    audit.record(
+        session,
+        actor,
+        "profile",
+        profile.id,
+        "activate",
+        {"active_version": None if previous is None else previous.version},
+        {"active_version": profile.version},
+    )
+
+
 def create_version(
     db: Database,
     actor: User,
@@ -157,15 +172,7 @@ def create_version(
             session.refresh(profile)
         audit.record(session, actor, "profile", profile.id, "create", None, snapshot(profile))
         if activate:
-            audit.record(
-                session,
-                actor,
-                "profile",
-                profile.id,
-                "activate",
-                {"active_version": None if previous is None else previous.version},
-                {"active_version": profile.version},
-            )
+            _audit_activation(session, actor, profile, previous)
     return profile
 
 
@@ -238,13 +245,5 @@ def activate(db: Database, actor: User, patient_id: int, version: int) -> Profil
             return profile
         _make_active(session, patient.id, profile.id)
         session.refresh(profile)
-        audit.record(
-            session,
-            actor,
-            "profile",
-            profile.id,
-            "activate",
-            {"active_version": None if previous is None else previous.version},
-            {"active_version": profile.version},
-        )
+        _audit_activation(session, actor, profile, previous)
     return profile
