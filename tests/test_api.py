@@ -338,6 +338,8 @@ BAD_REQUESTS = [
     ("post", "/jobs", {"patient_id": 1, "k0": 9, "t0": 0.1}, "k0"),
     ("get", "/profiles/1/trajectory?format=xml", None, "format"),
     ("get", "/patients/abc", None, "patient_id"),
+    ("get", "/patients/100000000000000000000", None, "patient_id"),
+    ("get", "/jobs/0", None, "job_id"),
 ]
 
 

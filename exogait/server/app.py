@@ -20,7 +20,7 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
-from fastapi import Depends, FastAPI, HTTPException, Query, Request
+from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -103,6 +103,8 @@ def current_user(
 
 
 UserDep = Annotated[User, Depends(current_user)]
+Id = Annotated[int, Path(ge=1, le=2**31 - 1, description="a database id")]
+"""Ids in paths are bounded, so a huge number is a 422, not a database overflow."""
 
 
 def create_app(
@@ -183,12 +185,12 @@ def create_app(
         return [patient_out(p) for p in rows]
 
     @app.get(f"{api}/patients/{{patient_id}}")
-    async def get_patient(patient_id: int, st: StateDep, user: UserDep) -> schemas.PatientOut:
+    async def get_patient(patient_id: Id, st: StateDep, user: UserDep) -> schemas.PatientOut:
         return patient_out(await run_in_threadpool(require_patient, st, user, patient_id))
 
     @app.patch(f"{api}/patients/{{patient_id}}")
     async def update_patient(
-        patient_id: int, body: schemas.PatientUpdate, st: StateDep, user: UserDep
+        patient_id: Id, body: schemas.PatientUpdate, st: StateDep, user: UserDep
     ) -> schemas.PatientOut:
         changes = body.model_dump(exclude_unset=True)
         await run_in_threadpool(require_patient, st, user, patient_id)
@@ -198,7 +200,7 @@ def create_app(
         return patient_out(p)
 
     @app.delete(f"{api}/patients/{{patient_id}}", status_code=204)
-    async def delete_patient(patient_id: int, st: StateDep, user: UserDep) -> Response:
+    async def delete_patient(patient_id: Id, st: StateDep, user: UserDep) -> Response:
         await run_in_threadpool(require_patient, st, user, patient_id)
         await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
         return Response(status_code=204)
@@ -223,7 +225,7 @@ def create_app(
 
     @app.post(f"{api}/patients/{{patient_id}}/profiles", status_code=201)
     async def create_profile(
-        patient_id: int, body: schemas.ProfileCreate, st: StateDep, user: UserDep
+        patient_id: Id, body: schemas.ProfileCreate, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
         await run_in_threadpool(require_patient, st, user, patient_id)
         p = await run_in_threadpool(
@@ -243,7 +245,7 @@ def create_app(
 
     @app.get(f"{api}/patients/{{patient_id}}/profiles")
     async def list_profiles(
-        patient_id: int, st: StateDep, user: UserDep
+        patient_id: Id, st: StateDep, user: UserDep
     ) -> list[schemas.ProfileOut]:
         await run_in_threadpool(require_patient, st, user, patient_id)
         rows = await run_in_threadpool(profile_store.list_versions, st.db, user, patient_id)
@@ -251,7 +253,7 @@ def create_app(
 
     @app.get(f"{api}/patients/{{patient_id}}/profiles/{{version}}")
     async def get_profile_version(
-        patient_id: int, version: int, st: StateDep, user: UserDep
+        patient_id: Id, version: Id, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
         await run_in_threadpool(require_patient, st, user, patient_id)
         p = await run_in_threadpool(profile_store.get_version, st.db, user, patient_id, version)
@@ -261,7 +263,7 @@ def create_app(
 
     @app.post(f"{api}/patients/{{patient_id}}/profiles/{{version}}/activate")
     async def activate_profile(
-        patient_id: int, version: int, st: StateDep, user: UserDep
+        patient_id: Id, version: Id, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
         await run_in_threadpool(require_patient, st, user, patient_id)
         p = await run_in_threadpool(profile_store.activate, st.db, user, patient_id, version)
@@ -269,7 +271,7 @@ def create_app(
 
     @app.get(f"{api}/profiles/{{profile_id}}/trajectory")
     async def profile_trajectory(
-        profile_id: int,
+        profile_id: Id,
         st: StateDep,
         user: UserDep,
         format: Annotated[Literal["csv", "json"], Query()] = "json",
@@ -402,11 +404,11 @@ def create_app(
         return [job_out(j) for j in await run_in_threadpool(job_store.list_jobs, st.db, user)]
 
     @app.get(f"{api}/jobs/{{job_id}}")
-    async def get_job(job_id: int, st: StateDep, user: UserDep) -> schemas.JobOut:
+    async def get_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         return job_out(await run_in_threadpool(require_job, st, user, job_id))
 
     @app.post(f"{api}/jobs/{{job_id}}/cancel")
-    async def cancel_job(job_id: int, st: StateDep, user: UserDep) -> schemas.JobOut:
+    async def cancel_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         job = await run_in_threadpool(require_job, st, user, job_id)
         if job.status in ("queued", "running") and st.jobs.cancel(job_id):
             return job_out(job)  # the queue records "cancelled" within one update
@@ -418,7 +420,7 @@ def create_app(
         )
 
     @app.post(f"{api}/jobs/{{job_id}}/resume", status_code=202)
-    async def resume_job(job_id: int, st: StateDep, user: UserDep) -> schemas.JobOut:
+    async def resume_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         job = await run_in_threadpool(require_job, st, user, job_id)
         if job.status not in ("interrupted", "cancelled", "failed"):
             raise HTTPException(409, f"job {job_id} is {job.status}; nothing to resume")
@@ -433,7 +435,7 @@ def create_app(
         return job_out(job)
 
     @app.get(f"{api}/jobs/{{job_id}}/events")
-    async def job_events(job_id: int, st: StateDep, user: UserDep) -> StreamingResponse:
+    async def job_events(job_id: Id, st: StateDep, user: UserDep) -> StreamingResponse:
         """Server-Sent Events: the updates so far and each new one, then an ``end`` event."""
         job = await run_in_threadpool(require_job, st, user, job_id)
         events = st.jobs.subscribe(job_id)
@@ -461,7 +463,7 @@ def create_app(
 
     @app.post(f"{api}/jobs/{{job_id}}/profile", status_code=201)
     async def save_job_as_profile(
-        job_id: int, body: schemas.JobSaveProfile, st: StateDep, user: UserDep
+        job_id: Id, body: schemas.JobSaveProfile, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
         job = await run_in_threadpool(require_job, st, user, job_id)
         if job.status != "succeeded" or not job.result or job.patient_id is None:
