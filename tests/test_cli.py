@@ -149,3 +149,17 @@ def test_learn_small_job_json_and_csv(tmp_path: Path) -> None:
     assert len(data["history"]) == 2 and data["stop_reason"] in {"update limit", "converged"}
     lines = csv_path.read_text().strip().splitlines()
     assert lines[0].startswith("update,k,t,cost") and len(lines) == 3
+
+
+def test_reproduce_bad_input(tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for args, option in (
+        (["--out", str(afile)], "--out"),
+        (["--out", str(afile / "sub")], "--out"),
+        (["--out", str(tmp_path / "r"), "--workers", "0"], "--workers"),
+    ):
+        out = run("reproduce", "--quick", *args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.startswith(f"error: {option}"), out.stderr
+        assert len(out.stderr.strip().splitlines()) == 1

@@ -54,6 +54,7 @@ OPTION_OF = {
     "sigma": "--sigma",
     "lam": "--lambda",
     "workers": "--workers",
+    "out_dir": "--out",
     "w1": "--weights",
     "w2": "--weights",
     "w3": "--weights",
@@ -469,6 +470,32 @@ def serve(
     typer.echo("Create a user with: exogait users add NAME --role clinician")
     app = create_app(url, workers=workers, queue_size=queue_size)
     uvicorn.run(app, host=host, port=port, log_level="warning")
+
+
+@app.command()
+def reproduce(
+    out: Annotated[
+        Path, typer.Option("--out", help="Directory for report.md, the CSVs and the PNGs.")
+    ] = Path("reproduction"),
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Every table, smaller: a few minutes.")
+    ] = False,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
+    ] = None,
+) -> None:
+    """Reproduce the paper's Table 2, Fig. 6, Fig. 7 and Table 3 and a cost landscape."""
+    from exogait.server.reproduce import reproduce as run_reproduce
+
+    try:
+        report = run_reproduce(
+            out, quick=quick, workers=workers, progress=lambda m: typer.echo(m, err=True)
+        )
+    except ValueError as exc:
+        fail_on(exc)
+    for v in report.verdicts:
+        typer.echo(f"claim {v.claim:<2} {v.verdict:<7} {v.statement}")
+    typer.echo(f"wrote {report.report_path} in {report.elapsed_s:.0f} s")
 
 
 @bench_app.command("episode")
