@@ -252,6 +252,11 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     # a finished job's events replay from the database
     replay = sse_events(c["alice"], job_id)
     assert [k for k, _ in replay] == ["update"] * len(updates) + ["end"]
+    timing = {"elapsed_s", "eta_s", "stop_reason"}
+    for live, stored in zip(updates, (e for k, e in replay if k == "update"), strict=True):
+        assert {k: v for k, v in live.items() if k not in timing} == {
+            k: v for k, v in stored.items() if k not in timing
+        }
 
 
 def test_kill_9_mid_job_then_resume(stack) -> None:

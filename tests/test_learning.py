@@ -137,3 +137,18 @@ def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
     assert first[-1].evaluation.crutch_load_n < first[0].evaluation.crutch_load_n
     for start in PAPER_STARTS[1:]:
         assert paper_runs[start].history[0].evaluation.m < 6
+
+
+def test_pool_recovers_after_a_worker_dies() -> None:
+    import os
+    import signal
+    from concurrent.futures.process import BrokenProcessPool
+
+    spec = SMALL.episode(2.0, 0.1)
+    with EpisodePool(2) as pool:
+        pool.warm_up(spec)
+        for pid in list(pool._executor._processes):  # a worker killed from outside
+            os.kill(pid, signal.SIGKILL)
+        with pytest.raises(BrokenProcessPool):
+            pool.walk([spec, spec])
+        assert [r.m for r in pool.walk([spec, spec])] == [2, 2]

@@ -29,11 +29,12 @@ from starlette.concurrency import run_in_threadpool
 from exogait import __version__
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeSpec, run_episode
-from exogait.models.learning import LearnSpec
+from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
 from exogait.models.trajectory import JOINTS, gait_cycle
 from exogait.server import schemas
 from exogait.server.jobs import JobQueue, QueueFull
+from exogait.server.runner import UpdateEvent
 from exogait.sessions import Conflict, Database, Forbidden, Invalid, NotFound, open_database
 from exogait.sessions import episodes as episode_store
 from exogait.sessions import jobs as job_store
@@ -80,6 +81,31 @@ class State:
 
 
 bearer = HTTPBearer(auto_error=False)
+
+
+def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[str, Any]:
+    """A stored update as the same ``update`` event a live job streams (no timings)."""
+    update = UpdateRecord.from_dict(record)
+    ev = update.evaluation
+    return {
+        "type": "update",
+        **UpdateEvent(
+            index=update.index,
+            n_updates=spec.n_updates,
+            theta=update.theta,
+            theta_next=update.theta_next,
+            cost=ev.cost,
+            m=ev.m,
+            n_steps=spec.n_steps,
+            crutch_load_n=ev.crutch_load_n,
+            pitch_variance_deg2=ev.pitch_variance_deg2,
+            step_length_m=ev.step_length_m,
+            elapsed_s=None,
+            eta_s=None,
+            done=done,
+            stop_reason=None,
+        ).to_dict(),
+    }
 
 
 def get_state(request: Request) -> State:
@@ -445,8 +471,11 @@ def create_app(
 
         async def stream() -> AsyncIterator[str]:
             if events is None:  # finished before we asked: replay the stored history
-                for i, update in enumerate(job.history):
-                    yield sse("update", {"type": "update", "index": i, "record": update})
+                spec = LearnSpec.from_dict(job.spec)
+                for i, record in enumerate(job.history):
+                    last = i == len(job.history) - 1
+                    event = replayed_event(record, spec, last and job.status == "succeeded")
+                    yield sse("update", event)
                 yield sse("end", {"type": "end", "status": job.status, "result": job.result})
                 return
             while True:

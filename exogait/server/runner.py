@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -44,18 +45,30 @@ class EpisodePool:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         self.workers = workers
         self._executor: ProcessPoolExecutor | None = None
-        if workers > 1:
-            # spawn, not fork: the API server has threads, and a forked child of a threaded
-            # process can inherit a held lock.
-            self._executor = ProcessPoolExecutor(
-                max_workers=workers, mp_context=multiprocessing.get_context("spawn")
-            )
 
     def walk(self, specs: list[EpisodeSpec]) -> list[EpisodeResult]:
-        """Walk every spec; the results come back in the order of ``specs``."""
-        if self._executor is None:
+        """Walk every spec; the results come back in the order of ``specs``.
+
+        If a worker process dies (killed, out of memory), this batch fails with
+        ``BrokenProcessPool`` and the pool starts fresh workers for the next one.
+        """
+        if self.workers == 1:
             return [run_episode(s) for s in specs]
-        return list(self._executor.map(_walk, specs))
+        if self._executor is None:
+            self._executor = self._start()
+        try:
+            return list(self._executor.map(_walk, specs))
+        except BrokenProcessPool:
+            self._executor.shutdown(cancel_futures=True)
+            self._executor = None
+            raise
+
+    def _start(self) -> ProcessPoolExecutor:
+        # spawn, not fork: the API server has threads, and a forked child of a threaded
+        # process can inherit a held lock.
+        return ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
+        )
 
     def warm_up(self, spec: EpisodeSpec) -> None:
         """Start every worker and let each compile the model once (not part of any timing)."""
@@ -87,7 +100,7 @@ class UpdateEvent:
     crutch_load_n: float | None
     pitch_variance_deg2: float | None
     step_length_m: float | None
-    elapsed_s: float
+    elapsed_s: float | None
     eta_s: float | None
     done: bool
     stop_reason: str | None
