@@ -86,26 +86,8 @@ bearer = HTTPBearer(auto_error=False)
 def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[str, Any]:
     """A stored update as the same ``update`` event a live job streams (no timings)."""
     update = UpdateRecord.from_dict(record)
-    ev = update.evaluation
-    return {
-        "type": "update",
-        **UpdateEvent(
-            index=update.index,
-            n_updates=spec.n_updates,
-            theta=update.theta,
-            theta_next=update.theta_next,
-            cost=ev.cost,
-            m=ev.m,
-            n_steps=spec.n_steps,
-            crutch_load_n=ev.crutch_load_n,
-            pitch_variance_deg2=ev.pitch_variance_deg2,
-            step_length_m=ev.step_length_m,
-            elapsed_s=None,
-            eta_s=None,
-            done=done,
-            stop_reason=None,
-        ).to_dict(),
-    }
+    event = UpdateEvent.of(update, spec, elapsed_s=None, eta_s=None, done=done, stop_reason=None)
+    return {"type": "update", **event.to_dict()}
 
 
 def get_state(request: Request) -> State:
@@ -370,18 +352,7 @@ def create_app(
     # -- jobs --------------------------------------------------------------------------------
 
     def job_out(job: Any) -> schemas.JobOut:
-        return schemas.JobOut(
-            id=job.id,
-            status=job.status,
-            patient_id=job.patient_id,
-            spec=job.spec,
-            history=job.history,
-            result=job.result,
-            error=job.error,
-            created_at=job.created_at,
-            started_at=job.started_at,
-            finished_at=job.finished_at,
-        )
+        return schemas.JobOut.model_validate(job)
 
     def require_job(st: State, user: User, job_id: int) -> Any:
         job = job_store.get_job(st.db, user, job_id)

@@ -108,6 +108,36 @@ class UpdateEvent:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    @classmethod
+    def of(
+        cls,
+        record: UpdateRecord,
+        spec: LearnSpec,
+        *,
+        elapsed_s: float | None,
+        eta_s: float | None,
+        done: bool,
+        stop_reason: str | None,
+    ) -> UpdateEvent:
+        """The event of one update record: its evaluation's cost and the paper's metrics."""
+        ev = record.evaluation
+        return cls(
+            index=record.index,
+            n_updates=spec.n_updates,
+            theta=record.theta,
+            theta_next=record.theta_next,
+            cost=ev.cost,
+            m=ev.m,
+            n_steps=spec.n_steps,
+            crutch_load_n=ev.crutch_load_n,
+            pitch_variance_deg2=ev.pitch_variance_deg2,
+            step_length_m=ev.step_length_m,
+            elapsed_s=elapsed_s,
+            eta_s=eta_s,
+            done=done,
+            stop_reason=stop_reason,
+        )
+
 
 class Cancelled(Exception):
     """The job was cancelled; its last checkpoint is the state to resume from."""
@@ -166,18 +196,9 @@ class LearningJob:
         return learner
 
     def _event(self, record: UpdateRecord, elapsed: float, eta: float | None) -> UpdateEvent:
-        ev = record.evaluation
-        return UpdateEvent(
-            index=record.index,
-            n_updates=self.spec.n_updates,
-            theta=record.theta,
-            theta_next=record.theta_next,
-            cost=ev.cost,
-            m=ev.m,
-            n_steps=self.spec.n_steps,
-            crutch_load_n=ev.crutch_load_n,
-            pitch_variance_deg2=ev.pitch_variance_deg2,
-            step_length_m=ev.step_length_m,
+        return UpdateEvent.of(
+            record,
+            self.spec,
             elapsed_s=elapsed,
             eta_s=eta,
             done=self.learner.done,

@@ -143,6 +143,8 @@ class JobCreate(Strict):
 
 
 class JobOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
     id: int
     status: str
     patient_id: int | None
