@@ -81,7 +81,7 @@ class StepCostInput:
     shortfall_m: float = 0.0
 
 
-def _stable_prefix(steps: Sequence[StepCostInput], n_steps: int) -> int:
+def stable_steps(steps: Sequence[StepCostInput], n_steps: int) -> int:
     """m: the number of stable steps before the first unstable one (at most N)."""
     m = 0
     for step in steps[:n_steps]:
@@ -125,7 +125,7 @@ def step_costs(
     n = integer_at_least("n_steps", n_steps, 1)
     if len(steps) > n:
         raise ValueError(f"steps has {len(steps)} entries, more than n_steps = {n}")
-    m = _stable_prefix(steps, n)
+    m = stable_steps(steps, n)
     r, vp = _comfort_terms(steps[:m], form, body_mass_kg)
     fall = weights.w1 if form == "paper" else weights.w1 + weights.w2 + weights.w3
     c = np.full(n, fall, dtype=float)

@@ -28,7 +28,13 @@ from exogait.models.controller import (
     StepPlan,
     read_sensors,
 )
-from exogait.models.cost import CostForm, CostWeights, StepCostInput, episode_cost, step_costs
+from exogait.models.cost import (
+    CostForm,
+    CostWeights,
+    StepCostInput,
+    stable_steps,
+    step_costs,
+)
 from exogait.models.gait import SwingGoal, fixed_step_goal, swing_goal
 from exogait.models.heha import HEHA, SIDES, build
 from exogait.models.ik import crutch_ik, leg_ik
@@ -404,11 +410,11 @@ def run_episode(
                 fall, fall_time = failure, float(data.time) - t0
             break
 
-    m = sum(1 for _ in _stable_prefix(steps))
     cost_inputs = [
         StepCostInput(st.stable, st.crutch_load_n, st.pitch_variance_deg2, st.shortfall_m)
         for st in steps
     ]
+    m = stable_steps(cost_inputs, spec.n_steps)
     costs = step_costs(cost_inputs, spec.n_steps, spec.weights, spec.cost_form, body_mass)
     motion = None
     if spec.record and frames_q:
@@ -424,7 +430,7 @@ def run_episode(
         spec=spec,
         steps=steps,
         m=m,
-        cost=episode_cost(cost_inputs, spec.n_steps, spec.weights, spec.cost_form, body_mass),
+        cost=float(np.sum(costs)),
         step_costs=costs,
         fall=fall,
         fall_time_s=fall_time,
@@ -434,10 +440,3 @@ def run_episode(
         motion=motion,
         swing_paths=swing_paths,
     )
-
-
-def _stable_prefix(steps: list[StepMetrics]):
-    for st in steps:
-        if not st.stable:
-            return
-        yield st
