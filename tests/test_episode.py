@@ -84,18 +84,21 @@ def test_crutch_load_is_plausible(slope: float) -> None:
 
 
 def test_crutch_load_against_slope_disagrees_with_the_paper() -> None:
-    """The paper's Table 3 has the crutch load rising with the slope; ours falls.
+    """The paper's Table 3 has the crutch load rising with the slope; ours falls, and why.
 
     With the same fixed 0.10 m step (the longest our HEHA takes on all three slopes), the
-    mean crutch load goes down from 0 to 12 to 18 degrees. The cause is not isolated yet. In
-    our model the pilot leans the CoM a fixed horizontal distance ahead of the stance ankle and
-    plants the crutches a fixed horizontal distance ahead of the step, so the moment the
-    crutches hold in single support does not grow with the slope; the Gazebo model of the
-    paper is not described well enough to say what made its load grow. The README reports it.
+    mean crutch load goes down from 0 to 12 to 18 degrees. The mechanism: in single support
+    the crutches hold the moment of the CoM's lean ahead of the stance ankle (the ankle is a
+    pin), and uphill the exoskeleton cannot shift the CoM as far ahead before the swing starts
+    (the rear foot is lower and its leg reaches its length limit; the swing trigger then times
+    out), so the lean at swing start, and with it the crutch load, shrinks with the slope.
     """
-    loads = [walk(s, fixed=0.10).mean_crutch_load_n for s in (0.0, 12.0, 18.0)]
-    assert all(walk(s, fixed=0.10).m == 10 for s in (0.0, 12.0, 18.0))
+    runs = [walk(s, fixed=0.10) for s in (0.0, 12.0, 18.0)]
+    assert all(r.m == 10 for r in runs)
+    loads = [r.mean_crutch_load_n for r in runs]
+    leans = [np.mean([st.lean_m for st in r.steps]) for r in runs]
     assert loads[0] > loads[1] > loads[2]
+    assert leans[0] > leans[1] > leans[2]
 
 
 @pytest.mark.parametrize(("mass", "height"), [(55.0, 1.55), (95.0, 1.90)])

@@ -186,6 +186,8 @@ class StepPlan:
     goal_xz: tuple[float, float] = (0.0, 0.0)
     pelvis_start: tuple[float, float] = (0.0, 0.0)
     pelvis_end: tuple[float, float] = (0.0, 0.0)
+    lean_m: float = float("nan")
+    """How far (m) the CoM was ahead of the stance ankle when the swing started."""
 
 
 @dataclass
@@ -350,6 +352,7 @@ class GaitController:
         plan = self.plan
         st = self.anchor[plan.stance]
         plan.z_com_m = s.com[1] - st[1]
+        plan.lean_m = s.com[0] - st[0]
         plan.goal = self.goal_of(plan.z_com_m)
         plan.goal_xz = (st[0] + plan.goal.g_m, st[1] + plan.goal.h_m - LANDING_DEPTH_M)
         plan.swing_path = self._dmp.rollout(

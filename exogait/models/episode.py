@@ -85,7 +85,11 @@ class EpisodeSpec:
 
 @dataclass(frozen=True)
 class StepMetrics:
-    """Per-step metrics (Sect. 3): r_i of eq. (8), Vp, the goal, and how the step ended."""
+    """Per-step metrics (Sect. 3): r_i of eq. (8), Vp, the goal, and how the step ended.
+
+    ``lean_m`` is how far the CoM was ahead of the stance ankle at swing start (NaN if the
+    swing never started): in single support the crutches hold the moment of that lean.
+    """
 
     index: int
     swing_side: str
@@ -94,6 +98,7 @@ class StepMetrics:
     crutch_load_bw: float
     pitch_variance_deg2: float
     z_com_m: float
+    lean_m: float
     g_m: float
     h_m: float
     duration_s: float
@@ -396,6 +401,7 @@ def run_episode(
                 crutch_load_bw=load / weight_n,
                 pitch_variance_deg2=float(np.var(pitches)) if pitches else 0.0,
                 z_com_m=plan.z_com_m,
+                lean_m=plan.lean_m,
                 g_m=plan.goal.g_m,
                 h_m=plan.goal.h_m,
                 duration_s=float(data.time) - step_start,

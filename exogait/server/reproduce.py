@@ -744,9 +744,10 @@ def _claim_load_rises_with_slope(tables: Tables) -> Verdict:
     else:
         trend = "does not rise monotonically"
     reason = (
-        f"our crutch load {trend}; in our HEHA the pilot leans the CoM a fixed horizontal "
-        "distance ahead of the stance ankle and plants the crutches a fixed distance ahead, so "
-        "the moment the crutches hold does not grow uphill (README; cause not isolated)"
+        f"our crutch load {trend}; in single support the crutches hold the moment of the "
+        "CoM's lean ahead of the stance ankle, and uphill the exoskeleton cannot shift the CoM "
+        "as far ahead before the swing (the lower rear leg reaches its length limit), so the "
+        "lean and the crutch load shrink with the slope (README; per-step lean_m)"
     )
     return Verdict("3", statement, paper, ours, "differs", reason)
 
