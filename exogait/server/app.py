@@ -90,6 +90,13 @@ def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[
     return {"type": "update", **event.to_dict()}
 
 
+def found(row: Any, what: str, ident: int) -> Any:
+    """``row``, or a 404 naming what was not found (another user's rows are not found)."""
+    if row is None:
+        raise HTTPException(404, f"{what} {ident} not found")
+    return row
+
+
 def get_state(request: Request) -> State:
     return request.app.state.exogait
 
@@ -175,10 +182,7 @@ def create_app(
         return schemas.PatientOut.model_validate(p)
 
     def require_patient(st: State, user: User, patient_id: int) -> Any:
-        patient = patient_store.get_patient(st.db, user, patient_id)
-        if patient is None:
-            raise HTTPException(404, f"patient {patient_id} not found")
-        return patient
+        return found(patient_store.get_patient(st.db, user, patient_id), "patient", patient_id)
 
     @app.post(f"{api}/patients", status_code=201)
     async def create_patient(
@@ -265,9 +269,7 @@ def create_app(
     ) -> schemas.ProfileOut:
         await run_in_threadpool(require_patient, st, user, patient_id)
         p = await run_in_threadpool(profile_store.get_version, st.db, user, patient_id, version)
-        if p is None:
-            raise HTTPException(404, f"profile version {version} not found")
-        return profile_out(p)
+        return profile_out(found(p, "profile version", version))
 
     @app.post(f"{api}/patients/{{patient_id}}/profiles/{{version}}/activate")
     async def activate_profile(
@@ -285,8 +287,7 @@ def create_app(
         format: Annotated[Literal["csv", "json"], Query()] = "json",
     ) -> Response:
         profile = await run_in_threadpool(profile_store.get_profile, st.db, user, profile_id)
-        if profile is None:
-            raise HTTPException(404, f"profile {profile_id} not found")
+        found(profile, "profile", profile_id)
         patient = await run_in_threadpool(require_patient, st, user, profile.patient_id)
         spec = EpisodeSpec(
             k=profile.k,
@@ -355,10 +356,7 @@ def create_app(
         return schemas.JobOut.model_validate(job)
 
     def require_job(st: State, user: User, job_id: int) -> Any:
-        job = job_store.get_job(st.db, user, job_id)
-        if job is None:
-            raise HTTPException(404, f"job {job_id} not found")
-        return job
+        return found(job_store.get_job(st.db, user, job_id), "job", job_id)
 
     def full_queue() -> HTTPException:
         return HTTPException(
