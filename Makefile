@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: serve test lint install install-test clean
+.PHONY: serve test lint browser install install-test clean
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "exogait needs Python >= 3.11 (set PYTHON=...)")'
@@ -24,8 +24,8 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
-# The REST API on 127.0.0.1:8000 with the embedded SQLite database (the live view is a later
-# issue). Set EXOGAIT_DATABASE_URL for PostgreSQL.
+# The REST API and the live view (http://127.0.0.1:8000/live/) on the embedded SQLite
+# database. Set EXOGAIT_DATABASE_URL for PostgreSQL.
 serve: install
 	$(BIN)/exogait serve
 
@@ -34,7 +34,17 @@ lint: install-test
 	$(BIN)/ruff format --check .
 	$(BIN)/hadolint Dockerfile
 
-test: lint
+# The browser tests drive Debian's chromium (never a browser download): installed here when
+# missing and running as root, as CI does.
+browser:
+	@test -x /usr/bin/chromium || { \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	  else \
+	    echo "the browser tests need Debian's chromium: sudo apt-get install chromium"; exit 1; \
+	  fi; }
+
+test: lint browser
 	$(BIN)/python -m pytest
 
 clean:

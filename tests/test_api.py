@@ -3,97 +3,20 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import httpx
 import pytest
+from serving import EXOGAIT, Server, add_user
 
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.server.runner import EpisodePool, LearningJob
 
-EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 API = "/api/v1"
 SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def add_user(db_url: str, name: str, role: str) -> str:
-    out = subprocess.run(
-        [EXOGAIT, "users", "add", name, "--role", role, "--db", db_url],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    )
-    return out.stdout.strip().splitlines()[-1]
-
-
-@dataclass
-class Server:
-    db_url: str
-    port: int = field(default_factory=free_port)
-    proc: subprocess.Popen | None = None
-    queue_size: int = 8
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def start(self) -> None:
-        self.proc = subprocess.Popen(
-            [
-                EXOGAIT,
-                "serve",
-                "--port",
-                str(self.port),
-                "--db",
-                self.db_url,
-                "--workers",
-                "2",
-                "--queue-size",
-                str(self.queue_size),
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"exogait serve exited: {self.proc.stdout.read()}")
-            try:
-                if httpx.get(f"{self.url}/health", timeout=1).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        raise RuntimeError("exogait serve did not start")
-
-    def kill(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            os.kill(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(timeout=30)
-
-    def stop(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.kill()
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ import queue
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
@@ -33,7 +33,7 @@ from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
 from exogait.models.trajectory import JOINTS, gait_cycle
 from exogait.server import schemas
-from exogait.server.jobs import JobQueue, QueueFull
+from exogait.server.jobs import JobQueue, QueueFull, launch
 from exogait.server.runner import UpdateEvent
 from exogait.sessions import Conflict, Database, Forbidden, Invalid, NotFound, open_database
 from exogait.sessions import episodes as episode_store
@@ -42,6 +42,10 @@ from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
 from exogait.sessions.tables import User
+from exogait.web.proxy import live_router
+
+if TYPE_CHECKING:
+    from exogait.web.live import LiveView
 
 log = logging.getLogger("exogait.api")
 
@@ -68,14 +72,24 @@ class DatabaseJobStore:
 
 
 class State:
-    """What the app holds while it runs."""
+    """What the app holds while it runs: the database, the job runner and the live view
+    (which shares both)."""
 
-    def __init__(self, db_url: str | None, workers: int | None, queue_size: int) -> None:
+    def __init__(
+        self, db_url: str | None, workers: int | None, queue_size: int, live_port: int | None
+    ) -> None:
         self.db = open_database(db_url)  # applies the migrations
         self.interrupted = job_store.mark_interrupted_on_startup(self.db)
         self.jobs = JobQueue(DatabaseJobStore(self.db), workers=workers, maxsize=queue_size)
+        self.live: LiveView | None = None
+        if live_port is not None:
+            from exogait.web.live import LiveView
+
+            self.live = LiveView(self.db, self.jobs, port=live_port)
 
     def close(self) -> None:
+        if self.live is not None:
+            self.live.close()
         self.jobs.close()
         self.db.close()
 
@@ -123,13 +137,20 @@ Id = Annotated[int, Path(ge=1, le=2**31 - 1, description="a database id")]
 
 
 def create_app(
-    db_url: str | None = None, workers: int | None = None, queue_size: int = 8
+    db_url: str | None = None,
+    workers: int | None = None,
+    queue_size: int = 8,
+    live_port: int | None = 0,
 ) -> FastAPI:
-    """The API app; the database is opened (and migrated) when the app starts."""
+    """The API app; the database is opened (and migrated) when the app starts.
+
+    ``live_port`` is the loopback port of the live view's viser server (0: any free port;
+    None: no live view); browsers reach it through ``/live/`` only.
+    """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        app.state.exogait = State(db_url, workers, queue_size)
+        app.state.exogait = State(db_url, workers, queue_size, live_port)
         if app.state.exogait.interrupted:
             log.warning("jobs interrupted by a restart: %s", app.state.exogait.interrupted)
         try:
@@ -169,6 +190,8 @@ def create_app(
     async def unexpected(_: Request, exc: Exception) -> JSONResponse:
         log.exception("unexpected error")
         return JSONResponse({"detail": "internal error; it has been logged"}, status_code=500)
+
+    app.include_router(live_router())
 
     @app.get("/health")
     async def health() -> dict[str, str]:
@@ -382,15 +405,9 @@ def create_app(
             )
         except ValueError as exc:
             raise HTTPException(422, str(exc)) from None
-        if st.jobs.queued() >= st.jobs.maxsize:
-            raise full_queue()
-        job = await run_in_threadpool(
-            job_store.create_job, st.db, user, spec, patient_id=body.patient_id
-        )
         try:
-            st.jobs.submit(job.id, spec)
+            job = await run_in_threadpool(launch, st.db, st.jobs, user, spec, body.patient_id)
         except QueueFull:
-            await run_in_threadpool(job_store.set_status, st.db, job.id, "cancelled")
             raise full_queue() from None
         return job_out(job)
 
@@ -463,24 +480,8 @@ def create_app(
     async def save_job_as_profile(
         job_id: Id, body: schemas.JobSaveProfile, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
-        job = await run_in_threadpool(require_job, st, user, job_id)
-        if job.status != "succeeded" or not job.result or job.patient_id is None:
-            raise HTTPException(409, f"job {job_id} is {job.status}; only a finished job saves")
-        spec = LearnSpec.from_dict(job.spec)
-        k, t = job.result["theta"]
         p = await run_in_threadpool(
-            lambda: profile_store.create_version(
-                st.db,
-                user,
-                job.patient_id,
-                k=k,
-                t=t,
-                slope_deg=spec.slope_deg,
-                weights=spec.weights,
-                gait={"n_steps": spec.n_steps, "fixed_step_m": None},
-                job_id=job_id,
-                activate=body.activate,
-            )
+            lambda: profile_store.save_job(st.db, user, job_id, activate=body.activate)
         )
         return profile_out(p)
 

@@ -448,8 +448,19 @@ def serve(
     queue_size: Annotated[
         int, typer.Option("--queue-size", help="Learning jobs that may wait; more answer 429.")
     ] = 8,
+    live_port: Annotated[
+        int,
+        typer.Option(
+            "--live-port",
+            help="Loopback port of the live view's viser server (0: any free port). "
+            "Browsers reach the live view through /live/ on --port.",
+        ),
+    ] = 0,
+    no_live: Annotated[
+        bool, typer.Option("--no-live", help="Serve the REST API without the live view.")
+    ] = False,
 ) -> None:
-    """Start the REST API (and its learning-job runner) on the SQLite default database."""
+    """Start the REST API, its learning-job runner and the live view (SQLite by default)."""
     import uvicorn
 
     from exogait.server.app import create_app
@@ -460,6 +471,8 @@ def serve(
         fail(f"--workers must be >= 1, got {workers}")
     if queue_size < 1:
         fail(f"--queue-size must be >= 1, got {queue_size}")
+    if not 0 <= live_port < 65536:
+        fail(f"--live-port must be in 0-65535, got {live_port}")
     database = open_db(db)  # fail fast, before the server starts
     url = database.url
     database.close()
@@ -467,8 +480,12 @@ def serve(
     typer.echo(f"exogait {__version__}: database {url}")
     typer.echo(f"REST API     http://{shown}:{port}/api/v1")
     typer.echo(f"API docs     http://{shown}:{port}/docs")
+    if not no_live:
+        typer.echo(f"live view    http://{shown}:{port}/live/  (sign in with your API token)")
     typer.echo("Create a user with: exogait users add NAME --role clinician")
-    app = create_app(url, workers=workers, queue_size=queue_size)
+    app = create_app(
+        url, workers=workers, queue_size=queue_size, live_port=None if no_live else live_port
+    )
     uvicorn.run(app, host=host, port=port, log_level="warning")
 
 

@@ -16,8 +16,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
+from exogait.sessions import Database
+from exogait.sessions import jobs as job_store
+from exogait.sessions.tables import Job, User
 
 log = logging.getLogger("exogait.jobs")
 
@@ -26,6 +30,21 @@ DEFAULT_QUEUE_SIZE = 8
 
 class QueueFull(Exception):
     """The job queue has no room; try again later."""
+
+
+def launch(db: Database, queue: JobQueue, user: User, spec: LearnSpec, patient_id: int) -> Job:
+    """Record a new learning job of ``user`` for a patient and queue it; ``QueueFull`` if the
+    queue has no room (the job is then recorded as cancelled). Used by the REST API and the
+    live view alike."""
+    if queue.queued() >= queue.maxsize:
+        raise QueueFull()
+    job = job_store.create_job(db, user, spec, patient_id=patient_id)
+    try:
+        queue.submit(job.id, spec)
+    except QueueFull:
+        job_store.set_status(db, job.id, "cancelled")
+        raise
+    return job
 
 
 class JobStore(Protocol):
@@ -63,6 +82,7 @@ class JobQueue:
         self._pending: queue.Queue[_Entry | None] = queue.Queue()
         self._entries: dict[int, _Entry] = {}
         self._lock = threading.Lock()
+        self._listeners: list[Callable[[int], None]] = []
         self._thread = threading.Thread(target=self._work, name="exogait-jobs", daemon=True)
         self._thread.start()
 
@@ -84,6 +104,27 @@ class JobQueue:
             entry = _Entry(job_id, spec, checkpoint)
             self._entries[job_id] = entry
             self._pending.put(entry)
+            listeners = list(self._listeners)
+        for listener in listeners:
+            try:
+                listener(job_id)
+            except Exception:  # a viewer's failure must not refuse the job
+                log.exception("job listener failed for job %s", job_id)
+
+    def add_listener(self, callback: Callable[[int], None]) -> None:
+        """Call ``callback(job_id)`` whenever a job is queued (a new one or a resumption)."""
+        with self._lock:
+            self._listeners.append(callback)
+
+    def remove_listener(self, callback: Callable[[int], None]) -> None:
+        with self._lock:
+            if callback in self._listeners:
+                self._listeners.remove(callback)
+
+    def walk(self, specs: list[EpisodeSpec]) -> list[EpisodeResult]:
+        """Walk a batch of episodes on the queue's pool beside the running job (e.g. a cost
+        landscape); the results come back in the order of ``specs``."""
+        return self._pool.walk(specs)
 
     def cancel(self, job_id: int) -> bool:
         """Cancel a queued or running job; False if this queue does not hold it."""

@@ -45,6 +45,7 @@ class EpisodePool:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         self.workers = workers
         self._executor: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
 
     def walk(self, specs: list[EpisodeSpec]) -> list[EpisodeResult]:
         """Walk every spec; the results come back in the order of ``specs``.
@@ -54,13 +55,19 @@ class EpisodePool:
         """
         if self.workers == 1:
             return [run_episode(s) for s in specs]
-        if self._executor is None:
-            self._executor = self._start()
+        # Two threads may walk at once (a learning job and a cost landscape): the executor
+        # takes both batches; only starting and replacing it needs the lock.
+        with self._lock:
+            if self._executor is None:
+                self._executor = self._start()
+            executor = self._executor
         try:
-            return list(self._executor.map(_walk, specs))
+            return list(executor.map(_walk, specs))
         except BrokenProcessPool:
-            self._executor.shutdown(cancel_futures=True)
-            self._executor = None
+            with self._lock:
+                if self._executor is executor:
+                    executor.shutdown(cancel_futures=True)
+                    self._executor = None
             raise
 
     def _start(self) -> ProcessPoolExecutor:
@@ -75,9 +82,10 @@ class EpisodePool:
         self.walk([spec] * self.workers)
 
     def close(self) -> None:
-        if self._executor is not None:
-            self._executor.shutdown(cancel_futures=True)
-            self._executor = None
+        with self._lock:
+            executor, self._executor = self._executor, None
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
 
     def __enter__(self) -> EpisodePool:
         return self

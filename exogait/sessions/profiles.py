@@ -19,10 +19,11 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from exogait.models.cost import CostWeights
+from exogait.models.learning import LearnSpec
 from exogait.models.patient import Terrain
-from exogait.sessions import audit, patients, validate
+from exogait.sessions import audit, jobs, patients, validate
 from exogait.sessions.db import Database
-from exogait.sessions.errors import Invalid, NotFound
+from exogait.sessions.errors import Conflict, Invalid, NotFound
 from exogait.sessions.tables import Job, Profile, User, utcnow
 
 Weights = CostWeights | Sequence[float] | Mapping[str, float]
@@ -247,3 +248,30 @@ def activate(db: Database, actor: User, patient_id: int, version: int) -> Profil
         session.refresh(profile)
         _audit_activation(session, actor, profile, previous)
     return profile
+
+
+def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -> Profile:
+    """The next profile version from a finished learning job: its final [k, t], slope, weights.
+
+    ``NotFound`` if the actor may not see the job; ``Conflict`` unless it succeeded and was
+    run for a patient.
+    """
+    job = jobs.get_job(db, actor, job_id)
+    if job is None:
+        raise NotFound(f"job {job_id} not found")
+    if job.status != "succeeded" or not job.result or job.patient_id is None:
+        raise Conflict(f"job {job_id} is {job.status}; only a finished job of a patient saves")
+    spec = LearnSpec.from_dict(job.spec)
+    k, t = job.result["theta"]
+    return create_version(
+        db,
+        actor,
+        job.patient_id,
+        k=k,
+        t=t,
+        slope_deg=spec.slope_deg,
+        weights=spec.weights,
+        gait={"n_steps": spec.n_steps, "fixed_step_m": None},
+        job_id=job_id,
+        activate=activate,
+    )

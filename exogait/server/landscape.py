@@ -1,0 +1,114 @@
+"""The cost landscape: the cost of eq. (7) over a (k, t) grid, walked by the job runner, cached.
+
+The live view draws it as a heatmap under the PI^2 path. One landscape is one episode per grid
+cell on the shared pool (beside any learning job); the same settings are computed once and
+then served from an in-memory cache for as long as the server runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from exogait.models.episode import EpisodeSpec
+from exogait.server.jobs import JobQueue
+
+DEFAULT_KS: tuple[float, ...] = tuple(float(x) for x in np.round(np.linspace(0.6, 2.2, 9), 6))
+DEFAULT_TS: tuple[float, ...] = tuple(float(x) for x in np.round(np.linspace(-0.25, 0.35, 13), 6))
+"""The grid of the paper's region: k 0.6-2.2 and t -0.25-0.35 m hold its four Table 2 starts
+and its optimum [1.53, 0.13]; 9 x 13 = 117 episodes."""
+CACHE_SIZE = 32
+
+
+@dataclass(frozen=True)
+class LandscapeSpec:
+    """A grid of (k, t) and the episode every cell walks (its k, t and recording ignored)."""
+
+    base: EpisodeSpec
+    ks: tuple[float, ...] = DEFAULT_KS
+    ts: tuple[float, ...] = DEFAULT_TS
+
+    def __post_init__(self) -> None:
+        if len(self.ks) < 2 or len(self.ts) < 2:
+            raise ValueError("a landscape needs at least 2 values of k and of t")
+        base = dataclasses.replace(self.base, k=0.0, t=0.0, fixed_step_m=None, record=False)
+        object.__setattr__(self, "base", base)
+
+    def cells(self) -> list[EpisodeSpec]:
+        """The episode of every cell, row by row (t outer, k inner)."""
+        return [dataclasses.replace(self.base, k=k, t=t) for t in self.ts for k in self.ks]
+
+
+@dataclass(frozen=True)
+class Landscape:
+    """Cost R (normalised form unless the base says otherwise) and stable steps m per cell;
+    arrays are indexed [t, k]."""
+
+    spec: LandscapeSpec
+    cost: np.ndarray
+    m: np.ndarray
+
+    @property
+    def completed(self) -> np.ndarray:
+        """Cells whose episode walked all N steps."""
+        return self.m >= self.spec.base.n_steps
+
+
+def compute(
+    jobs: JobQueue,
+    spec: LandscapeSpec,
+    on_progress: Callable[[int, int], None] | None = None,
+    chunk: int = 8,
+) -> Landscape:
+    """Walk every cell on the job runner's pool, ``on_progress(done, total)`` after each chunk."""
+    cells = spec.cells()
+    cost, m = [], []
+    for start in range(0, len(cells), chunk):
+        for result in jobs.walk(cells[start : start + chunk]):
+            cost.append(result.cost)
+            m.append(result.m)
+        if on_progress is not None:
+            on_progress(len(cost), len(cells))
+    shape = (len(spec.ts), len(spec.ks))
+    return Landscape(spec, np.array(cost).reshape(shape), np.array(m).reshape(shape))
+
+
+class LandscapeCache:
+    """Landscapes already computed, least recently used dropped first; one computation per
+    spec at a time (a second caller waits for the first one's result)."""
+
+    def __init__(self, jobs: JobQueue, size: int = CACHE_SIZE) -> None:
+        self.jobs = jobs
+        self.size = size
+        self._done: OrderedDict[LandscapeSpec, Landscape] = OrderedDict()
+        self._busy: dict[LandscapeSpec, threading.Lock] = {}
+        self._lock = threading.Lock()
+
+    def cached(self, spec: LandscapeSpec) -> Landscape | None:
+        with self._lock:
+            found = self._done.get(spec)
+            if found is not None:
+                self._done.move_to_end(spec)
+            return found
+
+    def get(
+        self, spec: LandscapeSpec, on_progress: Callable[[int, int], None] | None = None
+    ) -> Landscape:
+        with self._lock:
+            busy = self._busy.setdefault(spec, threading.Lock())
+        with busy:
+            found = self.cached(spec)
+            if found is not None:
+                return found
+            landscape = compute(self.jobs, spec, on_progress)
+            with self._lock:
+                self._done[spec] = landscape
+                while len(self._done) > self.size:
+                    self._done.popitem(last=False)
+                self._busy.pop(spec, None)
+            return landscape

@@ -1,0 +1,114 @@
+"""The live view's viser server: one per ``exogait serve``, on 127.0.0.1 only.
+
+Browsers never reach it directly: the API server's ``/live/`` route signs them in and proxies
+the page and the websocket (``exogait.web.proxy``). For each websocket it proxies, the API
+server issues a one-time ticket naming the signed-in user and passes it to viser in a request
+header; a connection that arrives without a valid ticket (someone on this machine bypassing
+the proxy) is shown a sign-in notice and nothing of any patient.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import secrets
+import threading
+import time
+
+import viser
+
+from exogait.server.jobs import JobQueue
+from exogait.server.landscape import LandscapeCache
+from exogait.sessions import Database
+from exogait.sessions import users as user_store
+from exogait.web.session import LiveContext, LiveSession
+
+log = logging.getLogger("exogait.web")
+
+TICKET_HEADER = "X-Exogait-Ticket"
+TICKET_TTL_S = 30.0
+
+
+class LiveView:
+    """The viser server, the tickets of proxied connections and the session of each tab."""
+
+    def __init__(self, db: Database, jobs: JobQueue, port: int = 0) -> None:
+        self.ctx = LiveContext(db=db, jobs=jobs, landscapes=LandscapeCache(jobs))
+        self._tickets: dict[str, tuple[int, float]] = {}
+        self._sessions: dict[int, LiveSession] = {}
+        self._lock = threading.Lock()
+        # viser prints its own address on start; browsers must not be sent there (it is the
+        # unauthenticated side of the proxy), so the banner is swallowed.
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        self.server.gui.configure_theme(show_share_button=False)
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    @property
+    def sessions(self) -> list[LiveSession]:
+        with self._lock:
+            return list(self._sessions.values())
+
+    def issue_ticket(self, user_id: int) -> str:
+        """A one-time ticket for the next websocket the proxy opens for this user."""
+        ticket = secrets.token_urlsafe(24)
+        now = time.monotonic()
+        with self._lock:
+            for key, (_, at) in list(self._tickets.items()):
+                if now - at > TICKET_TTL_S:
+                    del self._tickets[key]
+            self._tickets[ticket] = (user_id, now)
+        return ticket
+
+    def _redeem(self, ticket: str | None) -> int | None:
+        if not ticket:
+            return None
+        with self._lock:
+            entry = self._tickets.pop(ticket, None)
+        if entry is None or time.monotonic() - entry[1] > TICKET_TTL_S:
+            return None
+        return entry[0]
+
+    def _ticket_of(self, client: viser.ClientHandle) -> str | None:
+        # viser keeps each client's websocket connection, whose opening request carries the
+        # proxy's header; it has no public accessor for the request (viser 1.1).
+        connections = getattr(self.server._websock_server, "_live_connections", {})
+        connection = connections.get(client.client_id)
+        request = getattr(connection, "request", None)
+        return None if request is None else request.headers.get(TICKET_HEADER)
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        user_id = self._redeem(self._ticket_of(client))
+        user = user_store.get_user(self.ctx.db, user_id) if user_id is not None else None
+        if user is None or user.revoked_at is not None:
+            client.gui.add_markdown(
+                "**Sign in first.** Open the live view through the exogait server's `/live/` "
+                "page and sign in with your API token."
+            )
+            return
+        try:
+            session = LiveSession(self.ctx, client, user)
+        except Exception:
+            log.exception("could not open a live session")
+            client.gui.add_markdown("**The live view could not start; the error is logged.**")
+            return
+        with self._lock:
+            self._sessions[client.client_id] = session
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            session = self._sessions.pop(client.client_id, None)
+        if session is not None:
+            session.close()
+
+    def close(self) -> None:
+        for session in self.sessions:
+            session.close()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()

@@ -1,0 +1,58 @@
+"""Pictures for the live view: the cost landscape heatmap with the PI^2 path (matplotlib)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from exogait.server.landscape import Landscape
+
+
+def landscape_image(
+    landscape: Landscape,
+    path: Sequence[tuple[float, float]] = (),
+    current: tuple[float, float] | None = None,
+    size_px: tuple[int, int] = (560, 440),
+) -> np.ndarray:
+    """RGB image (h, w, 3) of the cost over the (k, t) grid: cells that walked all N steps on
+    one colour scale, cells that fell in grey; the PI^2 path and the current gait on top."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    spec = landscape.spec
+    ks, ts = np.array(spec.ks), np.array(spec.ts)
+
+    def edges(v: np.ndarray) -> np.ndarray:
+        mid = (v[1:] + v[:-1]) / 2
+        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+    dpi = 100
+    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)  # drawn off-screen, whatever pyplot's backend
+    ax = fig.add_subplot()
+    done = landscape.completed
+    walked = np.ma.masked_where(~done, landscape.cost)
+    fell = np.ma.masked_where(done, landscape.cost)
+    if walked.count():
+        mesh = ax.pcolormesh(edges(ks), edges(ts), walked, cmap="viridis", shading="flat")
+        fig.colorbar(mesh, ax=ax, label="cost R (walked all N steps)", pad=0.01)
+    if fell.count():
+        ax.pcolormesh(edges(ks), edges(ts), fell, cmap="Greys", shading="flat", alpha=0.8)
+    if len(path):
+        p = np.array(path)
+        ax.plot(p[:, 0], p[:, 1], "-o", color="r", ms=3, lw=1.2, label="PI² path")
+        ax.plot(p[-1, 0], p[-1, 1], "*", color="r", ms=12, mec="k")
+    if current is not None:
+        ax.plot(*current, "P", color="w", mec="k", ms=10, label="current gait")
+    ax.set_xlabel("k")
+    ax.set_ylabel("t (m)")
+    ax.set_title(
+        f"cost, {spec.base.n_steps} steps on {spec.base.slope_deg:g} deg (grey: fell)", fontsize=9
+    )
+    if len(path) or current is not None:
+        ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    return rgba[:, :, :3].copy()

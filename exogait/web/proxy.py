@@ -1,0 +1,190 @@
+"""``/live/`` on the API server: sign in with an API token, then the viser page and websocket.
+
+The token goes into an HttpOnly, SameSite=Strict cookie (scripts cannot read it, other sites
+cannot send it). Without a valid cookie the page is a sign-in form, every other path under
+``/live/`` answers 401 and the websocket is refused: nothing of the view or of any patient is
+served. With one, the page and its websocket are proxied to the viser server on 127.0.0.1;
+viser's client derives its websocket address from the page's, so both live at ``/live/``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import html
+from typing import Any
+from urllib.parse import parse_qs
+
+import httpx
+import websockets.asyncio.client
+import websockets.exceptions
+from fastapi import APIRouter, Request, WebSocket
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from starlette.concurrency import run_in_threadpool
+from starlette.websockets import WebSocketDisconnect
+
+from exogait.sessions import users as user_store
+from exogait.sessions.tables import User
+from exogait.web.live import TICKET_HEADER, LiveView
+
+COOKIE = "exogait_live"
+COOKIE_MAX_AGE_S = 12 * 3600
+MAX_FORM_BYTES = 4096
+
+SIGN_IN_PAGE = """<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>exogait live view: sign in</title>
+<style>body{{font-family:system-ui,sans-serif;max-width:28rem;margin:4rem auto;padding:0 1rem}}
+input{{width:100%;padding:.5rem;margin:.5rem 0;box-sizing:border-box}}
+button{{padding:.5rem 1.5rem}} .error{{color:#b00}}</style></head>
+<body><h1>exogait live view</h1>
+<p>Sign in with your API token (<code>exogait users add NAME</code> prints it once).</p>
+{error}
+<form method="post" action="/live/signin">
+<label for="token">API token</label>
+<input id="token" name="token" type="password" autocomplete="current-password" required>
+<button type="submit">Sign in</button></form></body></html>
+"""
+
+SIGN_OUT_BUTTON = (
+    '<form method="post" action="/live/signout" style="position:fixed;left:8px;bottom:8px;'
+    'z-index:1000;margin:0"><button type="submit" id="exogait-signout">Sign out</button></form>'
+)
+
+
+def sign_in_page(error: str | None = None, status: int = 200) -> HTMLResponse:
+    message = f'<p class="error" role="alert">{html.escape(error)}</p>' if error else ""
+    return HTMLResponse(SIGN_IN_PAGE.format(error=message), status_code=status)
+
+
+def _state(conn: Request | WebSocket) -> Any:
+    return conn.app.state.exogait
+
+
+async def signed_in(conn: Request | WebSocket) -> User | None:
+    """The user of the request's live-view cookie, if it holds a valid token."""
+    token = conn.cookies.get(COOKIE)
+    if not token:
+        return None
+    return await run_in_threadpool(user_store.authenticate, _state(conn).db, token)
+
+
+def _live(conn: Request | WebSocket) -> LiveView | None:
+    return getattr(_state(conn), "live", None)
+
+
+def live_router() -> APIRouter:
+    router = APIRouter()
+
+    @router.get("/live", include_in_schema=False)
+    async def live_root() -> RedirectResponse:
+        return RedirectResponse("/live/", status_code=308)
+
+    @router.post("/live/signin", include_in_schema=False)
+    async def sign_in(request: Request) -> Response:
+        body = await request.body()
+        if len(body) > MAX_FORM_BYTES:
+            return sign_in_page("That is not a token.", 400)
+        token = (parse_qs(body.decode("utf-8", "replace")).get("token") or [""])[0].strip()
+        user = await run_in_threadpool(user_store.authenticate, _state(request).db, token)
+        if user is None:
+            return sign_in_page("That token is not valid (unknown or revoked).", 401)
+        response = RedirectResponse("/live/", status_code=303)
+        response.set_cookie(
+            COOKIE,
+            token,
+            max_age=COOKIE_MAX_AGE_S,
+            path="/live",
+            httponly=True,
+            samesite="strict",
+            secure=request.url.scheme == "https",
+        )
+        return response
+
+    @router.post("/live/signout", include_in_schema=False)
+    async def sign_out() -> Response:
+        response = RedirectResponse("/live/", status_code=303)
+        response.delete_cookie(COOKIE, path="/live")
+        return response
+
+    @router.get("/live/{path:path}", include_in_schema=False)
+    async def page(path: str, request: Request) -> Response:
+        user = await signed_in(request)
+        if user is None:
+            if path in ("", "index.html"):
+                return sign_in_page()
+            return Response("sign in at /live/", status_code=401, media_type="text/plain")
+        live = _live(request)
+        if live is None:
+            return Response("the live view is not running", 503, media_type="text/plain")
+        async with httpx.AsyncClient() as client:
+            upstream = await client.get(f"http://127.0.0.1:{live.port}/{path}")
+        media_type = upstream.headers.get("content-type", "application/octet-stream")
+        content = upstream.content
+        if path in ("", "index.html") and upstream.status_code == 200:
+            content = content.replace(b"</body>", SIGN_OUT_BUTTON.encode() + b"</body>", 1)
+        headers = {"Cache-Control": "no-store"}
+        return Response(content, upstream.status_code, headers=headers, media_type=media_type)
+
+    # viser's client drops the trailing slash of the page's path for its websocket.
+    @router.websocket("/live")
+    @router.websocket("/live/")
+    async def socket(ws: WebSocket) -> None:
+        user = await signed_in(ws)
+        live = _live(ws)
+        if user is None or live is None:
+            await ws.close(code=1008)  # before accept: the handshake is refused (403)
+            return
+        protocols = [
+            p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",") if p.strip()
+        ]
+        try:
+            upstream = await websockets.asyncio.client.connect(
+                f"ws://127.0.0.1:{live.port}/",
+                subprotocols=protocols or None,  # type: ignore[arg-type]
+                additional_headers={TICKET_HEADER: live.issue_ticket(user.id)},
+                max_size=None,
+                open_timeout=10,
+            )
+        except (OSError, websockets.exceptions.WebSocketException):
+            await ws.close(code=1011)
+            return
+        await ws.accept(subprotocol=upstream.subprotocol)
+        await _pump(ws, upstream)
+
+    return router
+
+
+async def _pump(ws: WebSocket, upstream: websockets.asyncio.client.ClientConnection) -> None:
+    """Relay frames both ways until either side closes."""
+
+    async def down() -> None:
+        async for message in upstream:
+            if isinstance(message, bytes):
+                await ws.send_bytes(message)
+            else:
+                await ws.send_text(message)
+
+    async def up() -> None:
+        while True:
+            message = await ws.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            if message.get("bytes") is not None:
+                await upstream.send(message["bytes"])
+            elif message.get("text") is not None:
+                await upstream.send(message["text"])
+
+    tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(
+                asyncio.CancelledError, WebSocketDisconnect, websockets.exceptions.ConnectionClosed
+            ):
+                await task
+        await upstream.close()
+        with contextlib.suppress(RuntimeError, WebSocketDisconnect):
+            await ws.close()

@@ -1,0 +1,482 @@
+"""One signed-in browser tab of the live view: its controls, its episode, its learning job.
+
+Everything here is per client (viser's ``client.gui`` and ``client.scene``), so two clinicians
+in two tabs never disturb each other. The science is the models' (episodes) and the shared job
+runner's (learning jobs, cost landscapes); this module only wires controls to them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import viser
+import viser.uplot
+
+from exogait.models.cost import CostWeights
+from exogait.models.episode import EpisodeResult, EpisodeSpec
+from exogait.models.gait import MAX_SLOPE_DEG
+from exogait.models.learning import LearnSpec
+from exogait.models.patient import Patient
+from exogait.models.pi2 import (
+    DEFAULT_KT_HIGH,
+    DEFAULT_KT_LOW,
+    DEFAULT_KT_SIGMA,
+    DEFAULT_LAMBDA,
+)
+from exogait.server.jobs import JobQueue, QueueFull, launch
+from exogait.server.landscape import LandscapeCache, LandscapeSpec
+from exogait.sessions import Database, SessionsError
+from exogait.sessions import jobs as job_store
+from exogait.sessions import patients as patient_store
+from exogait.sessions import profiles as profile_store
+from exogait.sessions.tables import User
+from exogait.web.episodes import EpisodeWorker
+from exogait.web.playback import Player, Track
+from exogait.web.plots import landscape_image
+from exogait.web.scene import HehaScene
+
+log = logging.getLogger("exogait.web")
+
+DEMO_PATIENT = "demo patient (75 kg, 1.75 m)"
+SPEEDS = ("0.25", "0.5", "1", "2")
+CURVES = (
+    ("cost", "cost R", (220, 50, 50)),
+    ("pitch_variance_deg2", "pitch variance (deg^2)", (60, 60, 220)),
+    ("m", "stable steps m", (40, 150, 60)),
+    ("crutch_load_n", "crutch load (N)", (230, 130, 0)),
+)
+"""The learning curves of the paper's Fig. 6 a-d, per update."""
+
+
+@dataclass
+class LiveContext:
+    """What every session shares: the server's database, job runner and landscape cache."""
+
+    db: Database
+    jobs: JobQueue
+    landscapes: LandscapeCache
+
+
+def _fmt(x: float | None, digits: int = 1) -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def step_table(result: EpisodeResult) -> str:
+    """The per-step table (markdown): stable, crutch load, pitch variance, Z_com, g, h."""
+    rows = [
+        "| step | swing | stable | load N | load % BW | Vp deg² | Z_com cm | g m | h m |",
+        "|---:|:---:|:---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for s in result.steps:
+        rows.append(
+            f"| {s.index + 1} | {s.swing_side} | {'yes' if s.stable else 'no'} "
+            f"| {_fmt(s.crutch_load_n)} | {_fmt(100 * s.crutch_load_bw)} "
+            f"| {_fmt(s.pitch_variance_deg2, 2)} | {_fmt(100 * s.z_com_m)} "
+            f"| {_fmt(s.g_m, 3)} | {_fmt(s.h_m, 3)} |"
+        )
+    return "\n".join(rows)
+
+
+def episode_summary(result: EpisodeResult) -> str:
+    spec = result.spec
+    walked = f"**{result.m}/{spec.n_steps}** stable steps"
+    fall = f" — stopped: {result.fall}" if result.fall else ""
+    return (
+        f"Cost R = **{result.cost:.4f}** ({spec.cost_form}), {walked}, mean crutch load "
+        f"{_fmt(result.mean_crutch_load_n)} N{fall}"
+    )
+
+
+class LiveSession:
+    """The controls and state of one browser tab (see the module docstring)."""
+
+    def __init__(self, ctx: LiveContext, client: viser.ClientHandle, user: User) -> None:
+        self.ctx, self.client, self.user = ctx, client, user
+        self._lock = threading.Lock()
+        self._closed = False
+        self.result: EpisodeResult | None = None
+        self.job_id: int | None = None
+        self.job_events: list[dict[str, Any]] = []
+        self.job_status: str | None = None
+        self.last_change_at: float | None = None
+        self.latencies_s: list[float] = []
+        self._landscape: Any = None
+        self._patients = patient_store.list_patients(ctx.db, user)
+        self.scene = HehaScene(client, self.patient_body(), 12.0)
+        self.player = Player(self._show)
+        self.player.on_first_frame = self._first_frame
+        self.episodes = EpisodeWorker(self._episode_started, self._episode_done, self._failed)
+        self._build_gui()
+        ctx.jobs.add_listener(self._job_queued)
+        self._follow_active_job()
+        self.rerun()
+
+    # -- the controls ------------------------------------------------------------------------
+
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        gui.configure_theme(control_width="large", show_share_button=False)
+        gui.add_markdown(f"**exogait live view** — signed in as **{self.user.name}**")
+        names = [self._patient_label(p) for p in self._patients] or [DEMO_PATIENT]
+        with gui.add_folder("Patient and gait"):
+            self.patient = gui.add_dropdown("Patient", tuple(names), initial_value=names[0])
+            self.k = gui.add_slider("k", DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0], 0.01, 1.53)
+            self.t = gui.add_slider("t (m)", DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1], 0.005, 0.13)
+            self.slope = gui.add_slider("slope (deg)", 0.0, MAX_SLOPE_DEG, 0.5, 12.0)
+            self.n_steps = gui.add_slider("steps N", 1, 20, 1, 6)
+            self.w1 = gui.add_slider("w1 falls", 0.0, 1.0, 0.01, round(1 / 3, 2))
+            self.w2 = gui.add_slider("w2 crutch load", 0.0, 1.0, 0.01, round(1 / 3, 2))
+            self.w3 = gui.add_slider("w3 pitch variance", 0.0, 1.0, 0.01, round(1 / 3, 2))
+            self.fixed = gui.add_checkbox("fixed-step baseline", False)
+            self.fixed_m = gui.add_slider("fixed step (m)", 0.05, 0.6, 0.01, 0.15)
+        with gui.add_folder("Playback"):
+            self.status = gui.add_markdown("starting…")
+            self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1")
+            self.paused = gui.add_checkbox("pause", False)
+            self.go_step = gui.add_slider("go to step", 1, 6, 1, 1)
+        with gui.add_folder("Steps"):
+            self.table = gui.add_markdown("")
+        with gui.add_folder("Learning (PI²)"):
+            self.n_rollouts = gui.add_number("rollouts K", 5, min=2, max=20, step=1)
+            self.lam = gui.add_number("lambda", DEFAULT_LAMBDA, min=0.001, max=10.0, step=0.01)
+            self.sigma_k = gui.add_number("sigma k", DEFAULT_KT_SIGMA[0], min=0.0, max=2.0,
+                                          step=0.01)  # fmt: skip
+            self.sigma_t = gui.add_number("sigma t (m)", DEFAULT_KT_SIGMA[1], min=0.0, max=0.5,
+                                          step=0.005)  # fmt: skip
+            self.n_updates = gui.add_number("updates", 20, min=1, max=100, step=1)
+            self.start = gui.add_button("Start learning")
+            self.cancel = gui.add_button("Cancel", disabled=True)
+            self.progress = gui.add_progress_bar(0.0)
+            self.job_text = gui.add_markdown("no learning job")
+            empty = (np.zeros(0), np.zeros(0))
+            self.curves = {
+                key: gui.add_uplot(
+                    empty,
+                    ({"label": "update"}, {"label": label, "stroke": f"rgb{colour}"}),
+                    title=label,
+                    aspect=2.5,
+                )
+                for key, label, colour in CURVES
+            }
+            self.play_best = gui.add_button("Play best gait so far", disabled=True)
+            self.save = gui.add_button("Save as profile", disabled=True)
+        with gui.add_folder("Cost landscape", expand_by_default=False):
+            self.land_button = gui.add_button("Compute landscape")
+            self.land_progress = gui.add_progress_bar(0.0, visible=False)
+            self.land_text = gui.add_markdown("")
+            self.land_image = gui.add_image(np.full((8, 8, 3), 255, dtype=np.uint8), visible=False)
+
+        for control in (self.k, self.t, self.slope, self.n_steps, self.w1, self.w2, self.w3,
+                        self.fixed, self.fixed_m):  # fmt: skip
+            control.on_update(lambda _e: self.rerun())
+        self.patient.on_update(lambda _e: self._patient_changed())
+        self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
+        self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
+        self.go_step.on_update(lambda _e: self._seek_step(int(self.go_step.value) - 1))
+        self.start.on_click(lambda _e: self._start_learning())
+        self.cancel.on_click(lambda _e: self._cancel_learning())
+        self.play_best.on_click(lambda _e: self._play_best())
+        self.save.on_click(lambda _e: self._save_profile())
+        self.land_button.on_click(lambda _e: self._compute_landscape())
+
+    @staticmethod
+    def _patient_label(p: Any) -> str:
+        return f"{p.code} (#{p.id}, {p.mass_kg:g} kg, {p.height_m:g} m)"
+
+    def patient_row(self) -> Any | None:
+        names = [self._patient_label(p) for p in self._patients]
+        value = self.patient.value if hasattr(self, "patient") else None
+        if value in names:
+            return self._patients[names.index(value)]
+        return self._patients[0] if self._patients else None
+
+    def patient_body(self) -> Patient:
+        row = self.patient_row()
+        return row.body() if row is not None else Patient()
+
+    def weights(self) -> CostWeights:
+        return CostWeights(float(self.w1.value), float(self.w2.value), float(self.w3.value))
+
+    def episode_spec(self) -> EpisodeSpec:
+        """The episode the controls describe."""
+        return EpisodeSpec(
+            k=float(self.k.value),
+            t=float(self.t.value),
+            slope_deg=float(self.slope.value),
+            n_steps=int(self.n_steps.value),
+            fixed_step_m=float(self.fixed_m.value) if self.fixed.value else None,
+            patient=self.patient_body(),
+            weights=self.weights(),
+        )
+
+    def notify(self, title: str, body: str, error: bool = False) -> None:
+        self.client.add_notification(
+            title, body, auto_close_seconds=6.0, color="red" if error else "blue"
+        )
+
+    # -- episodes ----------------------------------------------------------------------------
+
+    def rerun(self) -> None:
+        """Walk the episode of the current controls now (abandoning one in progress)."""
+        try:
+            spec = self.episode_spec()
+        except ValueError as exc:  # e.g. all three weights at zero
+            self.status.content = f"**Cannot walk:** {exc}"
+            return
+        self.last_change_at = time.perf_counter()
+        self.status.content = "simulating…"
+        self.episodes.request(spec)
+
+    def _patient_changed(self) -> None:
+        body = self.patient_body()
+        if body != self.scene.patient:
+            self.scene = HehaScene(self.client, body, float(self.slope.value))
+        self._follow_active_job()
+        self.rerun()
+
+    def _episode_started(self, spec: EpisodeSpec, track: Track) -> None:
+        if abs(math.radians(spec.slope_deg) - self.scene._slope_rad) > 1e-9:
+            self.scene.set_slope(spec.slope_deg)
+        self.player.play(track)
+
+    def _first_frame(self, _track: Track) -> None:
+        if self.last_change_at is not None:
+            self.latencies_s.append(time.perf_counter() - self.last_change_at)
+            self.last_change_at = None
+
+    def _episode_done(self, spec: EpisodeSpec, result: EpisodeResult) -> None:
+        self.result = result
+        self.player.play(Track.of(result), at_s=self.player.now_s())
+        self.status.content = episode_summary(result)
+        self.table.content = step_table(result)
+        self.go_step.max = max(len(result.steps), 1)
+
+    def _failed(self, _spec: EpisodeSpec, message: str) -> None:
+        self.status.content = f"**The episode failed:** {message}"
+
+    def _seek_step(self, step: int) -> None:
+        track = self.player.track
+        if track is None or not track.complete:
+            return
+        t = track.step_start(step)
+        if t is not None:
+            self.player.seek(t)
+
+    def _show(self, track: Track, frame: int) -> None:
+        pose = track.poses[frame]
+        path, side, text = None, None, ""
+        result = track.result
+        if result is not None and pose.step is not None and pose.step < len(result.swing_paths):
+            step = result.steps[pose.step]
+            path, side = result.swing_paths[pose.step], step.swing_side
+            text = f"goal g = {step.g_m:.3f} m, h = {step.h_m:.3f} m"
+        self.scene.show(pose, path, side, text)
+
+    # -- learning ----------------------------------------------------------------------------
+
+    def learn_spec(self) -> LearnSpec:
+        spec = self.episode_spec()
+        return LearnSpec(
+            k0=spec.k,
+            t0=spec.t,
+            slope_deg=spec.slope_deg,
+            n_steps=spec.n_steps,
+            n_rollouts=int(self.n_rollouts.value),
+            n_updates=int(self.n_updates.value),
+            sigma=(float(self.sigma_k.value), float(self.sigma_t.value)),
+            lam=float(self.lam.value),
+            weights=spec.weights,
+            patient=spec.patient,
+        )
+
+    def _start_learning(self) -> None:
+        row = self.patient_row()
+        if row is None:
+            self.notify("No patient", "Learning needs a patient of yours in the database: "
+                        "add one over the REST API first.", error=True)  # fmt: skip
+            return
+        try:
+            spec = self.learn_spec()
+        except ValueError as exc:
+            self.notify("Cannot start learning", str(exc), error=True)
+            return
+        try:
+            job = launch(self.ctx.db, self.ctx.jobs, self.user, spec, row.id)
+        except QueueFull:
+            self.notify("Queue full", "The job queue is full; try again later.", error=True)
+            return
+        except SessionsError as exc:
+            self.notify("Cannot start learning", str(exc), error=True)
+            return
+        self._follow(job.id)
+
+    def _cancel_learning(self) -> None:
+        if self.job_id is not None and self.ctx.jobs.cancel(self.job_id):
+            self.job_text.content = f"job {self.job_id}: cancelling after this update…"
+
+    def _job_queued(self, job_id: int) -> None:
+        """A job was queued anywhere (this page, another tab, the REST API): follow it if it
+        is for the patient shown here and this user may see it."""
+        if self._closed or job_id == self.job_id:
+            return
+        threading.Thread(target=self._maybe_follow, args=(job_id,), daemon=True).start()
+
+    def _maybe_follow(self, job_id: int) -> None:
+        row = self.patient_row()
+        job = job_store.get_job(self.ctx.db, self.user, job_id)
+        if job is not None and row is not None and job.patient_id == row.id:
+            self._follow(job_id)
+
+    def _follow_active_job(self) -> None:
+        """On opening (or switching patient), pick up a job already running for the patient."""
+        row = self.patient_row()
+        if row is None:
+            return
+        for job in job_store.list_jobs(self.ctx.db, self.user):
+            if job.patient_id == row.id and self.ctx.jobs.active(job.id):
+                self._follow(job.id)
+                return
+
+    def _follow(self, job_id: int) -> None:
+        with self._lock:
+            if job_id == self.job_id:
+                return
+            self.job_id = job_id
+            self.job_events = []
+            self.job_status = "queued"
+        self.job_text.content = f"job {job_id}: queued"
+        self.progress.value = 0.0
+        self.cancel.disabled = False
+        self.save.disabled = True
+        self.play_best.disabled = True
+        for plot in self.curves.values():
+            plot.data = (np.zeros(0), np.zeros(0))
+        if not self.ctx.jobs.watch(job_id, lambda e: self._job_event(job_id, e)):
+            self.job_text.content = f"job {job_id}: already finished"
+            self.cancel.disabled = True
+
+    def _job_event(self, job_id: int, event: dict[str, Any]) -> None:
+        if self._closed or job_id != self.job_id:
+            return
+        if event["type"] == "update":
+            with self._lock:
+                self.job_events.append(event)
+                updates = [e for e in self.job_events if e["type"] == "update"]
+                self.job_status = "running"
+            x = np.array([e["index"] for e in updates], dtype=float)
+            for key, plot in self.curves.items():
+                y = np.array([np.nan if e[key] is None else e[key] for e in updates], float)
+                plot.data = (x, y)
+            self.progress.value = 100.0 * min(1.0, (event["index"] + 1) / (event["n_updates"] + 1))
+            eta = event.get("eta_s")
+            k, t = event["theta"]
+            self.job_text.content = (
+                f"job {job_id}: update {event['index']}/{event['n_updates']}, "
+                f"[k, t] = [{k:.3f}, {t:.3f}], cost {event['cost']:.4f}, "
+                f"m = {event['m']}/{event['n_steps']}"
+                + (f", about {eta:.0f} s left" if eta is not None else "")
+            )
+            self.play_best.disabled = False
+            self._redraw_landscape()
+        elif event["type"] == "end":
+            status = event["status"]
+            with self._lock:
+                self.job_status = status
+            self.cancel.disabled = True
+            self.save.disabled = status != "succeeded"
+            if status == "succeeded":
+                self.progress.value = 100.0
+            detail = f" ({event['error']})" if event.get("error") else ""
+            self.job_text.content = f"job {job_id}: {status}{detail}"
+
+    def best_theta(self) -> tuple[float, float] | None:
+        """The evaluated [k, t] with the lowest cost so far in the followed job."""
+        with self._lock:
+            updates = [e for e in self.job_events if e["type"] == "update"]
+        if not updates:
+            return None
+        best = min(updates, key=lambda e: e["cost"])
+        return float(best["theta"][0]), float(best["theta"][1])
+
+    def _play_best(self) -> None:
+        theta = self.best_theta()
+        if theta is None:
+            return
+        with self.client.atomic():
+            self.fixed.value = False
+            self.k.value, self.t.value = theta
+        self.rerun()
+
+    def _save_profile(self) -> None:
+        if self.job_id is None:
+            return
+        try:
+            p = profile_store.save_job(self.ctx.db, self.user, self.job_id)
+        except SessionsError as exc:
+            self.notify("Not saved", str(exc), error=True)
+            return
+        self.notify("Profile saved", f"version {p.version} of the patient's profile, active")
+        self.job_text.content += f" — saved as profile version {p.version}"
+
+    # -- the cost landscape ------------------------------------------------------------------
+
+    def landscape_spec(self) -> LandscapeSpec:
+        base = dataclasses.replace(self.episode_spec(), fixed_step_m=None, record=False)
+        return LandscapeSpec(base)
+
+    def _compute_landscape(self) -> None:
+        try:
+            spec = self.landscape_spec()
+        except ValueError as exc:
+            self.notify("Cannot compute", str(exc), error=True)
+            return
+        self.land_button.disabled = True
+        self.land_progress.visible = True
+        self.land_progress.value = 0.0
+        n = len(spec.ks) * len(spec.ts)
+        self.land_text.content = f"walking {n} episodes on the job runner…"
+
+        def progress(done: int, total: int) -> None:
+            self.land_progress.value = 100.0 * done / total
+            self.land_text.content = f"walked {done}/{total} episodes…"
+
+        def work() -> None:
+            try:
+                self._landscape = self.ctx.landscapes.get(spec, progress)
+                self.land_text.content = (
+                    f"{len(spec.ks)} x {len(spec.ts)} grid, {spec.base.n_steps} steps on "
+                    f"{spec.base.slope_deg:g} deg (grey cells fell)"
+                )
+                self._redraw_landscape()
+            except Exception as exc:
+                log.exception("landscape failed")
+                self.land_text.content = f"**The landscape failed:** {exc}"
+            finally:
+                self.land_button.disabled = False
+                self.land_progress.visible = False
+
+        threading.Thread(target=work, name="exogait-landscape", daemon=True).start()
+
+    def _redraw_landscape(self) -> None:
+        if self._landscape is None:
+            return
+        with self._lock:
+            path = [tuple(e["theta"]) for e in self.job_events if e["type"] == "update"]
+        current = (float(self.k.value), float(self.t.value))
+        self.land_image.image = landscape_image(self._landscape, path, current)
+        self.land_image.visible = True
+
+    # -- lifetime ----------------------------------------------------------------------------
+
+    def close(self) -> None:
+        self._closed = True
+        self.ctx.jobs.remove_listener(self._job_queued)
+        self.episodes.close()
+        self.player.close()

@@ -1,0 +1,301 @@
+"""The live view in a real browser: Debian's chromium driven by Playwright, against a real
+`exogait serve` process (REST API, job runner and viser live view on one SQLite database).
+
+Chromium must be installed (`make test` installs Debian's package when it runs as root); a
+missing browser fails these tests rather than skipping them.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+import websockets.exceptions
+import websockets.sync.client
+from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
+from serving import Server, add_user
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+API = "/api/v1"
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+SLOW_MS = 90_000
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
+    """A running server with two clinicians, alice (one patient) and bob (one patient)."""
+    db_url = f"sqlite:///{tmp_path_factory.mktemp('live') / 'live.sqlite3'}"
+    tokens = {name: add_user(db_url, name, "clinician") for name in ("alice", "bob")}
+    server = Server(db_url)
+    server.start()
+    patients = {}
+    for name, code in (("alice", "A001"), ("bob", "B001")):
+        r = httpx.post(
+            f"{server.url}{API}/patients",
+            json={"code": code, "mass_kg": 75, "height_m": 1.75},
+            headers={"Authorization": f"Bearer {tokens[name]}"},
+        )
+        assert r.status_code == 201, r.text
+        patients[name] = r.json()["id"]
+    try:
+        yield {"server": server, "url": server.url, "tokens": tokens, "patients": patients}
+    finally:
+        server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: install Debian's chromium (make test does, as root)")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def open_page(browser: Browser, url: str, token: str | None) -> Page:
+    """A new browser context (its own cookies), signed in with ``token`` if given."""
+    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    page = context.new_page()
+    page.goto(f"{url}/live/")
+    if token is not None:
+        page.fill("#token", token)
+        page.click("button[type=submit]")
+        expect(page.get_by_text("signed in as")).to_be_visible(timeout=SLOW_MS)
+    return page
+
+
+def thumb(page: Page, label: str):
+    """The draggable thumb of the slider labelled ``label`` (keyboard-operable)."""
+    target = page.locator("label", has_text=re.compile(f"^{re.escape(label)}$")).first
+    return page.locator(f"[id='{target.get_attribute('for')}'] [role=slider]")
+
+
+def number_input(page: Page, label: str):
+    """The text box of the number control labelled ``label``."""
+    target = page.locator("label", has_text=re.compile(f"^{re.escape(label)}$")).first
+    return page.locator(f"[id='{target.get_attribute('for')}']")
+
+
+def status_text(page: Page) -> str:
+    return page.get_by_text(re.compile(r"^Cost R = ")).inner_text(timeout=SLOW_MS)
+
+
+def wait_for_episode(page: Page, previous: str | None = None) -> str:
+    """The episode summary once an episode has finished (and differs from ``previous``)."""
+    deadline = time.monotonic() + SLOW_MS / 1000
+    while time.monotonic() < deadline:
+        try:
+            text = page.get_by_text(re.compile(r"^Cost R = ")).inner_text(timeout=1000)
+        except PlaywrightTimeout:
+            continue
+        if text != previous:
+            return text
+        page.wait_for_timeout(100)
+    raise AssertionError("no new episode finished")
+
+
+def step_table(page: Page) -> str:
+    return page.locator("table").first.inner_text()
+
+
+# -- sign-in -----------------------------------------------------------------------------------
+
+
+def test_nothing_is_served_without_signing_in(live: dict) -> None:
+    url = live["url"]
+    page = httpx.get(f"{url}/live/")
+    assert page.status_code == 200 and 'name="token"' in page.text
+    assert "viser" not in page.text.lower()
+    assert httpx.get(f"{url}/live/index.html").status_code == 200  # the sign-in form again
+    assert httpx.get(f"{url}/live/hdri/x.jpg").status_code == 401
+    with pytest.raises(websockets.exceptions.InvalidStatus) as refused:
+        websockets.sync.client.connect(f"ws://127.0.0.1:{live['server'].port}/live")
+    assert refused.value.response.status_code == 403
+    bad = httpx.post(f"{url}/live/signin", data={"token": "not-a-token"})
+    assert bad.status_code == 401 and "not valid" in bad.text and "set-cookie" not in bad.headers
+    good = httpx.post(f"{url}/live/signin", data={"token": live["tokens"]["alice"]})
+    assert good.status_code == 303
+    cookie = good.headers["set-cookie"]
+    assert "HttpOnly" in cookie and "SameSite=strict" in cookie and "Path=/live" in cookie
+
+
+def test_sign_in_in_the_browser(live: dict, browser: Browser) -> None:
+    page = open_page(browser, live["url"], None)
+    expect(page.get_by_label("API token")).to_be_visible()
+    page.fill("#token", "wrong")
+    page.click("button[type=submit]")
+    expect(page.get_by_role("alert")).to_contain_text("not valid")
+    page.fill("#token", live["tokens"]["alice"])
+    page.click("button[type=submit]")
+    expect(page.get_by_text("signed in as")).to_contain_text("alice", timeout=SLOW_MS)
+    expect(page.get_by_text("Connected")).to_be_visible(timeout=SLOW_MS)
+    # Only alice's own patient is offered.
+    patient = number_input(page, "Patient")
+    assert patient.input_value().startswith("A001")
+    patient.click()
+    options = page.get_by_role("option").all_inner_texts()
+    assert options and all(o.startswith("A001") for o in options), options
+    patient.press("Escape")
+    page.click("#exogait-signout")
+    expect(page.get_by_label("API token")).to_be_visible()
+    page.context.close()
+
+
+# -- episodes and playback ---------------------------------------------------------------------
+
+
+def test_moving_k_walks_a_new_episode_and_playback_streams(live: dict, browser: Browser) -> None:
+    page = open_page(browser, live["url"], live["tokens"]["alice"])
+    frames: list[float] = []
+    page.on("websocket", lambda ws: ws.on("framereceived", lambda _f: frames.append(time.time())))
+    page.reload()  # so the websocket opened after the listener
+    expect(page.get_by_text("signed in as")).to_be_visible(timeout=SLOW_MS)
+    first = wait_for_episode(page)
+    assert "6/6 stable steps" in first, first
+    table = step_table(page)
+    assert table.count("yes") == 6
+
+    k = thumb(page, "k")
+    assert k.get_attribute("aria-valuenow") == "1.53"
+    k.focus()
+    for _ in range(20):
+        k.press("ArrowRight")
+    expect(k).to_have_attribute("aria-valuenow", "1.73")
+    second = wait_for_episode(page, first)
+    assert second != first
+    expect(page.locator("table").first).not_to_have_text(table, timeout=SLOW_MS)
+
+    # Playback keeps streaming poses at (or near) the 50 Hz of the recorded motion.
+    page.wait_for_timeout(1000)
+    start = time.time()
+    page.wait_for_timeout(3000)
+    rate = sum(1 for t in frames if t >= start) / (time.time() - start)
+    assert rate >= 20, f"{rate:.1f} websocket frames per second"
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "live_view.png"))
+    assert (ARTIFACTS / "live_view.png").stat().st_size > 10_000
+    page.context.close()
+
+
+def test_two_pages_keep_their_own_parameters(live: dict, browser: Browser) -> None:
+    a = open_page(browser, live["url"], live["tokens"]["alice"])
+    b = open_page(browser, live["url"], live["tokens"]["bob"])
+    b_first = wait_for_episode(b)
+    wait_for_episode(a)
+    slope = thumb(a, "slope (deg)")
+    slope.focus()
+    for _ in range(4):
+        slope.press("ArrowLeft")  # 12 -> 10 degrees
+    expect(slope).to_have_attribute("aria-valuenow", "10")
+    expect(thumb(b, "slope (deg)")).to_have_attribute("aria-valuenow", "12")
+    expect(thumb(b, "k")).to_have_attribute("aria-valuenow", "1.53")
+    b.wait_for_timeout(1500)
+    assert status_text(b) == b_first  # b walked nothing new
+    a.context.close()
+    b.context.close()
+
+
+# -- learning ----------------------------------------------------------------------------------
+
+
+def set_number(page: Page, label: str, value: str) -> None:
+    box = number_input(page, label)
+    box.fill(value)
+    box.press("Enter")
+
+
+def test_learning_from_the_page_shows_progress_and_curves_and_saves(
+    live: dict, browser: Browser
+) -> None:
+    page = open_page(browser, live["url"], live["tokens"]["alice"])
+    first = wait_for_episode(page)
+    steps = thumb(page, "steps N")
+    steps.focus()
+    for _ in range(4):
+        steps.press("ArrowLeft")  # 6 -> 2 steps
+    expect(steps).to_have_attribute("aria-valuenow", "2")
+    wait_for_episode(page, first)
+    set_number(page, "rollouts K", "2")
+    set_number(page, "updates", "2")
+    page.get_by_role("button", name="Start learning").click()
+    job_text = page.get_by_text(re.compile(r"^job \d+: "))
+    expect(job_text).to_contain_text("succeeded", timeout=SLOW_MS * 2)
+    job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
+    progress = page.get_by_role("progressbar").first
+    assert float(progress.get_attribute("aria-valuenow")) == pytest.approx(100.0)
+    assert page.locator(".uplot").count() >= 4  # cost, pitch variance, stable steps, load
+
+    headers = {"Authorization": f"Bearer {live['tokens']['alice']}"}
+    job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()
+    assert job["status"] == "succeeded" and job["patient_id"] == live["patients"]["alice"]
+    assert job["spec"]["n_rollouts"] == 2 and job["spec"]["n_steps"] == 2
+
+    page.get_by_role("button", name="Save as profile").click()
+    expect(job_text).to_contain_text("saved as profile version", timeout=SLOW_MS)
+    profiles = httpx.get(
+        f"{live['url']}{API}/patients/{live['patients']['alice']}/profiles", headers=headers
+    ).json()
+    assert [p["job_id"] for p in profiles] == [job_id]
+    k, t = job["result"]["theta"]
+    assert profiles[0]["k"] == pytest.approx(k) and profiles[0]["t"] == pytest.approx(t)
+    page.context.close()
+
+
+def test_a_job_started_over_rest_shows_up_live(live: dict, browser: Browser) -> None:
+    page = open_page(browser, live["url"], live["tokens"]["alice"])
+    wait_for_episode(page)
+    r = httpx.post(
+        f"{live['url']}{API}/jobs",
+        json={
+            "patient_id": live["patients"]["alice"],
+            "k0": 2.0,
+            "t0": 0.1,
+            "slope_deg": 6.0,
+            "n_steps": 1,
+            "n_rollouts": 2,
+            "n_updates": 1,
+        },
+        headers={"Authorization": f"Bearer {live['tokens']['alice']}"},
+    )
+    assert r.status_code == 202, r.text
+    job_id = r.json()["id"]
+    expect(page.get_by_text(re.compile(rf"^job {job_id}: .*succeeded"))).to_be_visible(
+        timeout=SLOW_MS
+    )
+    page.context.close()
+
+
+def test_cost_landscape_is_drawn(live: dict, browser: Browser) -> None:
+    page = open_page(browser, live["url"], live["tokens"]["bob"])
+    first = wait_for_episode(page)
+    steps = thumb(page, "steps N")
+    steps.focus()
+    for _ in range(5):
+        steps.press("ArrowLeft")  # 6 -> 1 step: the 117 cells walk in seconds
+    expect(steps).to_have_attribute("aria-valuenow", "1")
+    wait_for_episode(page, first)
+    page.get_by_text("Cost landscape").click()
+    page.get_by_role("button", name="Compute landscape").click()
+    expect(page.get_by_text(re.compile(r"^9 x 13 grid, 1 steps on 12 deg"))).to_be_visible(
+        timeout=SLOW_MS * 2
+    )
+    image = page.locator("img").last
+    expect(image).to_be_visible()
+    assert image.bounding_box()["width"] > 200
+    page.context.close()
