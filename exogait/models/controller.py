@@ -33,10 +33,11 @@ planted, and never more than the patient's strength (the actuator's force limit)
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from functools import lru_cache
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -89,6 +90,17 @@ PELVIS_REACH = 0.98
 """The pelvis stays within this fraction of leg length of every planted ankle."""
 
 
+class _JointNames(NamedTuple):
+    hip: str
+    knee: str
+    shoulder: str
+    reach: str
+
+
+_NAMES = {side: _JointNames(*(f"{j}_{side}" for j in _JointNames._fields)) for side in SIDES}
+"""Actuator names per side, made once: the controller looks them up every tick."""
+
+
 class Phase(IntEnum):
     """The four phases of a step (Fig. 1)."""
 
@@ -127,32 +139,48 @@ class Sensors:
     shoulder_angle: dict[str, float]
 
 
-def trunk_pitch_roll(xmat: np.ndarray) -> tuple[float, float]:
-    """Pitch (forward positive) and roll of the trunk from its rotation matrix, radians."""
+def trunk_pitch_roll(xmat: Sequence[float]) -> tuple[float, float]:
+    """Pitch (forward positive) and roll of the trunk from its rotation matrix (9 values,
+    row-major), radians."""
     up_x, up_y, up_z = xmat[2], xmat[5], xmat[8]
     return math.atan2(up_x, up_z), math.atan2(-up_y, up_z)
 
 
 def read_sensors(heha: HEHA, data: mujoco.MjData) -> Sensors:
-    """Sample the sensors and kinematics the controller and the metrics use."""
-    pitch, roll = trunk_pitch_roll(data.xmat[heha.body["trunk"]])
+    """Sample the sensors and kinematics the controller and the metrics use.
+
+    Runs every control tick, so it reads each MjData array once (``tolist``) and indexes the
+    lists: a NumPy index per value would cost more than the physics between two ticks.
+    """
+    qpos = data.qpos.tolist()
+    sites = data.site_xpos.tolist()
+    bodies = data.xpos.tolist()
+    sensordata = data.sensordata.tolist()
+    pitch, roll = trunk_pitch_roll(data.xmat[heha.body["trunk"]].tolist())
     com_adr = heha.sensor_adr["com"]
     ankle, shoulder, tip, force, reach, shoulder_angle = {}, {}, {}, {}, {}, {}
-    for side in SIDES:
-        a = data.site_xpos[heha.site[f"ankle_{side}"]]
-        ankle[side] = (float(a[0]), float(a[2]))
-        s = data.xpos[heha.body[f"arm_{side}"]]
-        shoulder[side] = (float(s[0]), float(s[2]))
-        p = data.site_xpos[heha.site[f"tip_{side}"]]
-        tip[side] = (float(p[0]), float(p[2]))
-        force[side] = float(data.sensordata[heha.sensor_adr[f"crutch_force_{side}"]])
-        reach[side] = float(data.qpos[heha.qpos_adr[f"reach_{side}"]])
-        shoulder_angle[side] = float(data.qpos[heha.qpos_adr[f"shoulder_{side}"]])
+    for side, (
+        ankle_site,
+        arm_body,
+        tip_site,
+        force_adr,
+        reach_adr,
+        shoulder_adr,
+    ) in heha.probe.items():
+        a = sites[ankle_site]
+        ankle[side] = (a[0], a[2])
+        b = bodies[arm_body]
+        shoulder[side] = (b[0], b[2])
+        p = sites[tip_site]
+        tip[side] = (p[0], p[2])
+        force[side] = sensordata[force_adr]
+        reach[side] = qpos[reach_adr]
+        shoulder_angle[side] = qpos[shoulder_adr]
     return Sensors(
-        pelvis=(float(data.qpos[0]), float(data.qpos[2])),
+        pelvis=(qpos[0], qpos[2]),
         pitch=pitch,
         roll=roll,
-        com=(float(data.sensordata[com_adr]), float(data.sensordata[com_adr + 2])),
+        com=(sensordata[com_adr], sensordata[com_adr + 2]),
         ankle=ankle,
         shoulder=shoulder,
         tip=tip,
@@ -232,14 +260,17 @@ class GaitController:
 
     def _apply(self, data: mujoco.MjData) -> None:
         """Write the targets of this tick to the actuators, with velocity feedforward."""
+        ctrl = data.ctrl
+        previous, planned, dt = self._previous, self._planned, self._dt
         for name, target in self._target.items():
-            prev = self._previous.get(name, target)
-            rate = (target - prev) / self._dt
-            rate = min(max(rate, -MAX_FEEDFORWARD_RATE), MAX_FEEDFORWARD_RATE)
-            lead = self._lead_s[name] * rate if name in self._planned else 0.0
-            data.ctrl[self._act[name]] = target + lead
-            self._previous[name] = target
-        self._planned.clear()
+            lead = 0.0
+            if name in planned:
+                rate = (target - previous.get(name, target)) / dt
+                rate = min(max(rate, -MAX_FEEDFORWARD_RATE), MAX_FEEDFORWARD_RATE)
+                lead = self._lead_s[name] * rate
+            ctrl[self._act[name]] = target + lead
+            previous[name] = target
+        planned.clear()
 
     def plant_all(self, s: Sensors) -> None:
         """Take feet and crutches as planted where they are now (the start of an episode)."""
@@ -255,8 +286,9 @@ class GaitController:
     ) -> None:
         """Hip and knee targets that put ``side``'s ankle at ``ankle`` from a hip at ``hip``."""
         angles = leg_ik(hip, ankle, self._geo.thigh, self._geo.shank, pitch, MAX_LEG_EXTENSION)
-        self._target[f"hip_{side}"] = angles.hip
-        self._target[f"knee_{side}"] = angles.knee
+        names = _NAMES[side]
+        self._target[names.hip] = angles.hip
+        self._target[names.knee] = angles.knee
 
     def _pelvis_height(self, x: float, ankles: list[tuple[float, float]], ref_z: float) -> float:
         """Standing height over ``ref_z``, lowered where a planted ankle would be out of reach."""
@@ -272,21 +304,22 @@ class GaitController:
         """Both legs place the pelvis at ``pelvis`` over the feet where they are, trunk upright."""
         for side in SIDES:
             self._leg_targets(side, pelvis, s.ankle[side], 0.0)
-            self._planned.update((f"hip_{side}", f"knee_{side}"))
+            self._planned.update(_NAMES[side][:2])
 
     def _crutch_planted(self, s: Sensors, side: str, pelvis: tuple[float, float]) -> None:
         """A planted crutch, held as a "front leg" towards the planned pelvis (module doc)."""
         c = self.crutches[side]
         shoulder = (pelvis[0], pelvis[1] + self._geo.shoulder_z)
         pose = crutch_ik(shoulder, c.tip, 0.0, self._geo.crutch_splay)
-        self._target[f"shoulder_{side}"] = pose.shoulder
-        self._planned.add(f"shoulder_{side}")
+        names = _NAMES[side]
+        self._target[names.shoulder] = pose.shoulder
+        self._planned.add(names.shoulder)
         reach = s.reach[side]
         planned = pose.length - self._geo.crutch_rest_length + CRUTCH_PRELOAD_M
         least = reach + CRUTCH_MIN_PUSH_N / REACH_KP
         if planned >= least:
-            self._planned.add(f"reach_{side}")
-        self._target[f"reach_{side}"] = max(planned, least)
+            self._planned.add(names.reach)
+        self._target[names.reach] = max(planned, least)
 
     def _crutch_move(self, s: Sensors, side: str, t: float) -> None:
         """Lift, swing forward and lower one crutch over ``CRUTCH_MOVE_S``."""

@@ -249,13 +249,14 @@ class _Contacts:
     def read(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[set[int], str | None]:
         """Geoms in ground contact, and the name of a body that must not touch, if any."""
         touching: set[int] = set()
-        for i in range(data.ncon):
-            c = data.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if g1 == self.ground:
+        ground = self.ground
+        for g1, g2 in data.contact.geom[: data.ncon].tolist():
+            if g1 == ground:
                 touching.add(g2)
-            elif g2 == self.ground:
+            elif g2 == ground:
                 touching.add(g1)
+        if touching <= self.allowed:
+            return touching, None
         for g in touching:
             if g not in self.allowed:
                 name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
@@ -265,9 +266,11 @@ class _Contacts:
 
 def _fall_criterion(heha: HEHA, data: mujoco.MjData, s: Sensors, bad_contact: str | None):
     """The first fall criterion that fires, or None."""
-    if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+    # A sum is NaN or infinite whenever one of its terms is: one cheap test for all of qpos
+    # and qvel (MuJoCo itself resets a state beyond 1e10 and raises the warnings below).
+    if not math.isfinite(data.qpos.sum() + data.qvel.sum()):
         return "simulation diverged"
-    if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
+    if data.warning.number[mujoco.mjtWarning.mjWARN_BADQACC] > 0:
         return "simulation diverged"
     if abs(math.degrees(s.pitch)) > MAX_PITCH_DEG:
         return f"trunk pitch beyond {MAX_PITCH_DEG:g} deg"

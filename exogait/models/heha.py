@@ -114,6 +114,9 @@ class HEHA:
     foot_geoms: dict[str, int] = field(default_factory=dict)
     tip_geoms: dict[str, int] = field(default_factory=dict)
     ground_geom: int = 0
+    probe: dict[str, tuple[int, int, int, int, int, int]] = field(default_factory=dict)
+    """Per side, where the controller reads it each tick: ankle site, arm body, tip site,
+    crutch force sensor address, reach and shoulder qpos addresses."""
 
     @property
     def total_mass_kg(self) -> float:
@@ -441,6 +444,15 @@ def build(patient: Patient, terrain: Terrain, exoskeleton: Exoskeleton | None = 
         sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
         heha.sensor_adr[name] = int(model.sensor_adr[sid])
     heha.ground_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    for side in SIDES:
+        heha.probe[side] = (
+            heha.site[f"ankle_{side}"],
+            heha.body[f"arm_{side}"],
+            heha.site[f"tip_{side}"],
+            heha.sensor_adr[f"crutch_force_{side}"],
+            heha.qpos_adr[f"reach_{side}"],
+            heha.qpos_adr[f"shoulder_{side}"],
+        )
     return heha
 
 

@@ -8,12 +8,12 @@ shank's is hip - knee - pitch.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
-@dataclass(frozen=True)
-class LegAngles:
-    """Hip flexion and knee flexion, radians, and whether the target was out of reach."""
+class LegAngles(NamedTuple):
+    """Hip flexion and knee flexion, radians, and whether the target was out of reach (a named
+    tuple, cheap to make: the controller solves one per leg every tick)."""
 
     hip: float
     knee: float
@@ -63,8 +63,7 @@ def ankle_position(
     return x, z
 
 
-@dataclass(frozen=True)
-class CrutchPose:
+class CrutchPose(NamedTuple):
     """Shoulder angle (rad) and shoulder-to-tip length (m) that put a crutch tip on a target."""
 
     shoulder: float
