@@ -264,13 +264,16 @@ class _Contacts:
         return touching, None
 
 
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 def _fall_criterion(heha: HEHA, data: mujoco.MjData, s: Sensors, bad_contact: str | None):
     """The first fall criterion that fires, or None."""
     # A sum is NaN or infinite whenever one of its terms is: one cheap test for all of qpos
-    # and qvel (MuJoCo itself resets a state beyond 1e10 and raises the warnings below).
-    if not math.isfinite(data.qpos.sum() + data.qvel.sum()):
+    # and qvel (a Python sum of the lists: NumPy's reductions cost more on arrays this small).
+    if not math.isfinite(sum(data.qpos.tolist()) + sum(data.qvel.tolist())):
         return "simulation diverged"
-    if data.warning.number[mujoco.mjtWarning.mjWARN_BADQACC] > 0:
+    if data.warning.number[_BADQACC] > 0:
         return "simulation diverged"
     if abs(math.degrees(s.pitch)) > MAX_PITCH_DEG:
         return f"trunk pitch beyond {MAX_PITCH_DEG:g} deg"
