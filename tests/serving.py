@@ -39,6 +39,7 @@ class Server:
     port: int = field(default_factory=free_port)
     proc: subprocess.Popen | None = None
     queue_size: int = 8
+    extra_args: tuple[str, ...] = ()
 
     @property
     def url(self) -> str:
@@ -57,6 +58,7 @@ class Server:
                 "2",
                 "--queue-size",
                 str(self.queue_size),
+                *self.extra_args,
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

@@ -7,29 +7,25 @@ missing browser fails these tests rather than skipping them.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
+import msgspec
 import pytest
+import viser
 import websockets.exceptions
 import websockets.sync.client
+import zstandard
 from playwright.sync_api import Browser, Page, expect, sync_playwright
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
-from serving import Server, add_user
+from serving import Server, add_user, free_port
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--enable-unsafe-swiftshader",
-    "--use-angle=swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from exogait.web.bench import CHROMIUM, CHROMIUM_ARGS
+
 API = "/api/v1"
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 SLOW_MS = 90_000
@@ -40,7 +36,8 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
     """A running server with two clinicians, alice (one patient) and bob (one patient)."""
     db_url = f"sqlite:///{tmp_path_factory.mktemp('live') / 'live.sqlite3'}"
     tokens = {name: add_user(db_url, name, "clinician") for name in ("alice", "bob")}
-    server = Server(db_url)
+    live_port = free_port()
+    server = Server(db_url, extra_args=("--live-port", str(live_port)))
     server.start()
     patients = {}
     for name, code in (("alice", "A001"), ("bob", "B001")):
@@ -52,7 +49,13 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
         assert r.status_code == 201, r.text
         patients[name] = r.json()["id"]
     try:
-        yield {"server": server, "url": server.url, "tokens": tokens, "patients": patients}
+        yield {
+            "server": server,
+            "url": server.url,
+            "tokens": tokens,
+            "patients": patients,
+            "live_port": live_port,
+        }
     finally:
         server.stop()
 
@@ -134,6 +137,48 @@ def test_nothing_is_served_without_signing_in(live: dict) -> None:
     assert "HttpOnly" in cookie and "SameSite=strict" in cookie and "Path=/live" in cookie
 
 
+def viser_payload(message: bytes) -> bytes:
+    """The msgpack payload of one viser websocket frame: 8 bytes of its size, 8 of its
+    compressed size, then the zstd-compressed msgpack (viser/infra/_infra.py)."""
+    size = int.from_bytes(message[0:8], "little")
+    compressed = int.from_bytes(message[8:16], "little")
+    return zstandard.ZstdDecompressor().decompress(
+        message[16 : 16 + compressed], max_output_size=size
+    )
+
+
+def test_bypassing_the_proxy_shows_nothing(live: dict) -> None:
+    """viser itself listens on 127.0.0.1; a local connection that skips /live/ carries no
+    ticket and is shown only the sign-in notice, never a patient or the gait controls."""
+    received = b""
+    with websockets.sync.client.connect(
+        f"ws://127.0.0.1:{live['live_port']}", subprotocols=[f"viser-v{viser.__version__}"]
+    ) as ws:
+        # viser counts a client as connected once it reports its camera, as a browser does.
+        camera = {
+            "type": "ViewerCameraMessage",
+            "wxyz": (1.0, 0.0, 0.0, 0.0),
+            "position": (0.0, -3.0, 1.0),
+            "fov": 1.0,
+            "near": 0.01,
+            "far": 100.0,
+            "image_height": 480,
+            "image_width": 640,
+            "look_at": (0.0, 0.0, 0.0),
+            "up_direction": (0.0, 0.0, 1.0),
+        }
+        ws.send(msgspec.msgpack.encode(camera))
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and b"Sign in first" not in received:
+            try:
+                message = ws.recv(timeout=0.5)
+            except TimeoutError:
+                continue
+            received += viser_payload(message)
+    assert b"Sign in first" in received
+    assert b"A001" not in received and b"B001" not in received and b"Cost R" not in received
+
+
 def test_sign_in_in_the_browser(live: dict, browser: Browser) -> None:
     page = open_page(browser, live["url"], None)
     expect(page.get_by_label("API token")).to_be_visible()
@@ -187,6 +232,8 @@ def test_moving_k_walks_a_new_episode_and_playback_streams(live: dict, browser: 
     rate = sum(1 for t in frames if t >= start) / (time.time() - start)
     assert rate >= 20, f"{rate:.1f} websocket frames per second"
 
+    for close in page.locator(".mantine-Notification-closeButton").all():
+        close.click()  # viser's "software WebGL" notice, true here but noise in a picture
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "live_view.png"))
     assert (ARTIFACTS / "live_view.png").stat().st_size > 10_000
@@ -235,7 +282,15 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     set_number(page, "updates", "2")
     page.get_by_role("button", name="Start learning").click()
     job_text = page.get_by_text(re.compile(r"^job \d+: "))
-    expect(job_text).to_contain_text("succeeded", timeout=SLOW_MS * 2)
+    seen: set[str] = set()
+    deadline = time.monotonic() + 2 * SLOW_MS / 1000
+    while not any("succeeded" in text for text in seen):
+        assert time.monotonic() < deadline, seen
+        with contextlib.suppress(PlaywrightTimeout):
+            seen.add(job_text.inner_text(timeout=1000))
+        page.wait_for_timeout(50)
+    # Progress was shown update by update on the way.
+    assert any(re.search(r"update [12]/2, \[k, t\] = ", text) for text in seen), seen
     job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
     progress = page.get_by_role("progressbar").first
     assert float(progress.get_attribute("aria-valuenow")) == pytest.approx(100.0)
@@ -245,6 +300,12 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()
     assert job["status"] == "succeeded" and job["patient_id"] == live["patients"]["alice"]
     assert job["spec"]["n_rollouts"] == 2 and job["spec"]["n_steps"] == 2
+
+    best = min(job["history"], key=lambda r: r["evaluation"]["cost"])["theta"]
+    page.get_by_role("button", name="Play best gait so far").click()
+    k_thumb = thumb(page, "k")
+    expect(k_thumb).not_to_have_attribute("aria-valuenow", "1.53", timeout=SLOW_MS)
+    assert float(k_thumb.get_attribute("aria-valuenow")) == pytest.approx(best[0], abs=0.006)
 
     page.get_by_role("button", name="Save as profile").click()
     expect(job_text).to_contain_text("saved as profile version", timeout=SLOW_MS)

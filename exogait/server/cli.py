@@ -563,6 +563,28 @@ def bench_learn(
         typer.echo(line)
 
 
+@bench_app.command("web")
+def bench_web(
+    seconds: Annotated[float, typer.Option("--seconds", help="Length of each count.")] = 5.0,
+    changes: Annotated[int, typer.Option("--changes", help="Slider changes timed.")] = 10,
+    browsers: Annotated[int, typer.Option("--browsers", help="Browsers at once.")] = 5,
+) -> None:
+    """Live view: slider change to first frame, and pose updates/s to 1 and N browsers."""
+    from exogait.web.bench import bench_web as run_bench
+
+    if not 0 < seconds <= 600:
+        fail("--seconds must be in (0, 600]")
+    if not 1 <= changes <= 1000:
+        fail("--changes must be in 1-1000")
+    if not 1 <= browsers <= 20:
+        fail("--browsers must be in 1-20")
+    try:
+        for line in run_bench(seconds, changes, browsers):
+            typer.echo(line)
+    except RuntimeError as exc:
+        fail(str(exc))
+
+
 @bench_app.command("api")
 def bench_api(
     seconds: Annotated[float, typer.Option("--seconds", help="Length of each phase.")] = 10.0,

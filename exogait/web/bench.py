@@ -1,0 +1,168 @@
+"""``exogait bench web``: the live view's latency and pose rate, in real browsers.
+
+The API server (with its live view) runs in this process on a fresh SQLite database, so the
+sessions' own clocks can be read; the browsers are Debian's chromium driven by Playwright,
+signed in through ``/live/`` like a clinician. Two figures:
+
+- slider change to first frame: from the moment the server receives a changed k (the slider's
+  update message) until the first pose of the new episode is sent to that browser;
+- pose updates per second: websocket frames each browser receives during playback, with 1
+  and with 5 browsers connected at once (counted in the browsers), and the poses the server
+  sent each of them. Every browser renders the 3-D view in software (SwiftShader) on the same
+  cores as the server, so with 5 browsers on a small machine the browsers' own rendering, not
+  the server, is what limits the figure; the sent rate shows the server's side.
+"""
+
+from __future__ import annotations
+
+import re
+import socket
+import statistics
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+CHROMIUM = "/usr/bin/chromium"
+"""Debian's chromium (a browser download does not work here); the browser tests use it too."""
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--enable-unsafe-swiftshader",
+    "--use-angle=swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+TIMEOUT_MS = 90_000
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class _Server:
+    """``create_app`` under uvicorn on a thread (stopped by ``close``)."""
+
+    def __init__(self, db_url: str) -> None:
+        import uvicorn
+
+        from exogait.server.app import create_app
+
+        self.app = create_app(db_url, workers=1)
+        self.port = _free_port()
+        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="error")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+        self.thread.start()
+        deadline = time.monotonic() + 60
+        while not self.server.started:
+            if time.monotonic() > deadline or not self.thread.is_alive():
+                raise RuntimeError("the server did not start")
+            time.sleep(0.05)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def sessions(self) -> list[Any]:
+        return self.app.state.exogait.live.sessions
+
+    def close(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(timeout=60)
+
+
+def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterator[str]:
+    """Yield the report lines (see the module docstring)."""
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        raise RuntimeError("bench web needs Playwright: pip install -e '.[test]'") from None
+    if not Path(CHROMIUM).exists():
+        raise RuntimeError(f"bench web needs Debian's chromium at {CHROMIUM}")
+    from exogait.sessions import open_database
+    from exogait.sessions import patients as patient_store
+    from exogait.sessions import users as user_store
+
+    with tempfile.TemporaryDirectory() as tmp:
+        db_url = f"sqlite:///{Path(tmp) / 'bench.sqlite3'}"
+        db = open_database(db_url)
+        user, token = user_store.create_user(db, "bench", "clinician")
+        patient_store.create_patient(db, user, code="B1", mass_kg=75.0, height_m=1.75)
+        db.close()
+        server = _Server(db_url)
+        try:
+            with sync_playwright() as p:
+                launched: list[Any] = []
+                frames: list[list[float]] = []
+
+                def open_page(width: int, height: int) -> Any:
+                    # A browser process each: one shared GPU process would serialise the
+                    # software rendering of every page.
+                    browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+                    launched.append(browser)
+                    page = browser.new_context(viewport={"width": width, "height": height})
+                    page = page.new_page()
+                    times: list[float] = []
+                    frames.append(times)
+                    page.on(
+                        "websocket",
+                        lambda ws: ws.on("framereceived", lambda _f: times.append(time.time())),
+                    )
+                    page.goto(f"{server.url}/live/")
+                    page.fill("#token", token)
+                    page.click("button[type=submit]")
+                    page.get_by_text("Cost R = ").first.wait_for(timeout=TIMEOUT_MS)
+                    return page
+
+                first = open_page(1280, 800)
+                yield from _latency(first, server.sessions[0], changes)
+                for n in (1, many):
+                    while len(frames) < n:
+                        open_page(320, 240)
+                    first.wait_for_timeout(2000)  # every page past its first episode
+                    shown = {id(s): s.player.frames_shown for s in server.sessions}
+                    start = time.time()
+                    first.wait_for_timeout(seconds * 1000)
+                    end = time.time()
+                    sent = [s.player.frames_shown - shown.get(id(s), 0) for s in server.sessions]
+                    rates = [sum(start <= t < end for t in ts) / (end - start) for ts in frames]
+                    plural = "s" if n > 1 else ""
+                    yield (
+                        f"pose updates per second received, {n} browser{plural}: "
+                        f"min {min(rates):.0f}, mean {statistics.mean(rates):.0f} "
+                        f"(goal >= 30 each); sent by the server: min "
+                        f"{min(sent) / (end - start):.0f}"
+                    )
+                for browser in launched:
+                    browser.close()
+        finally:
+            server.close()
+
+
+def _latency(page: Any, session: Any, changes: int) -> Iterator[str]:
+    """Press the k slider ``changes`` times, each after the previous episode finished."""
+    label = page.locator("label", has_text=re.compile("^k$")).first
+    thumb = page.locator(f"[id='{label.get_attribute('for')}'] [role=slider]")
+    thumb.focus()
+    for _ in range(changes):
+        before = len(session.latencies_s)
+        thumb.press("ArrowRight")
+        k = float(thumb.get_attribute("aria-valuenow"))
+        deadline = time.monotonic() + TIMEOUT_MS / 1000
+        # Measured, then let the episode finish so the next change starts from rest.
+        while len(session.latencies_s) == before or session.result.spec.k != k:
+            if time.monotonic() > deadline:
+                raise RuntimeError("a slider change produced no new episode")
+            page.wait_for_timeout(20)
+    ms = sorted(1000 * x for x in session.latencies_s[-changes:])
+    yield (
+        f"slider change to first frame of the new motion ({changes} changes): median "
+        f"{statistics.median(ms):.0f} ms, max {ms[-1]:.0f} ms (goal < 200 ms)"
+    )

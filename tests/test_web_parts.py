@@ -1,0 +1,176 @@
+"""The live view's parts without a browser: streamed episodes, playback, support polygon and
+the cost landscape on the real job runner."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from exogait.models.episode import EpisodeSpec, run_episode
+from exogait.server.jobs import JobQueue
+from exogait.server.landscape import LandscapeCache, LandscapeSpec
+from exogait.web.episodes import EpisodeWorker
+from exogait.web.playback import Player, Track
+from exogait.web.scene import Pose, _convex_hull
+
+SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
+
+
+def wait_until(condition, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError("condition not reached")
+        time.sleep(0.01)
+
+
+def test_convex_hull_of_feet_and_tips() -> None:
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [0.2, 0.7]])
+    hull = _convex_hull(square)
+    assert {tuple(p) for p in hull} == {(0, 0), (1, 0), (1, 1), (0, 1)}
+    # Collinear points keep only the ends; fewer than three come back as they are.
+    assert len(_convex_hull(np.array([[0, 0], [1, 1], [2, 2]]))) == 2
+    assert len(_convex_hull(np.array([[3, 4]]))) == 1
+
+
+def test_streamed_frames_are_the_recorded_motion() -> None:
+    """What playback shows while the physics runs is what the finished episode recorded."""
+    started: list[Track] = []
+    done: list[tuple[EpisodeSpec, object]] = []
+    worker = EpisodeWorker(
+        lambda spec, track: started.append(track),
+        lambda spec, result: done.append((spec, result)),
+        lambda spec, message: pytest.fail(message),
+    )
+    try:
+        worker.request(SHORT)
+        wait_until(lambda: done)
+    finally:
+        worker.close()
+    (track,) = started
+    spec, result = done[0]
+    assert spec == SHORT
+    recorded = Track.of(result)
+    assert len(track.times) == len(recorded.times) > 50
+    np.testing.assert_allclose(track.times, recorded.times, atol=1e-9)
+    np.testing.assert_array_equal(
+        np.array([p.qpos for p in track.poses]), np.array([p.qpos for p in recorded.poses])
+    )
+    np.testing.assert_array_equal(
+        np.array([p.crutch_force for p in track.poses]),
+        np.array([p.crutch_force for p in recorded.poses]),
+    )
+    assert [p.step for p in recorded.poses][0] == 0 and recorded.poses[-1].step == 1
+    assert recorded.step_start(1) is not None and recorded.step_start(1) > 0
+
+
+def test_a_newer_request_supersedes_the_running_episode() -> None:
+    done: list[EpisodeSpec] = []
+    started: list[EpisodeSpec] = []
+    long = EpisodeSpec(k=1.53, t=0.13, slope_deg=12.0, n_steps=10)
+    newest = EpisodeSpec(k=1.6, t=0.13, slope_deg=12.0, n_steps=1)
+    worker = EpisodeWorker(
+        lambda spec, track: started.append(spec),
+        lambda spec, result: done.append(spec),
+        lambda spec, message: pytest.fail(message),
+    )
+    try:
+        worker.request(long)
+        wait_until(lambda: started)
+        worker.request(newest)
+        wait_until(lambda: done)
+        time.sleep(0.2)
+    finally:
+        worker.close()
+    assert done == [newest]  # the 10-step episode was abandoned, never reported
+    assert started == [long, newest]
+
+
+def test_player_plays_in_order_loops_and_pauses() -> None:
+    result = run_episode(EpisodeSpec(k=1.53, t=0.13, slope_deg=0.0, n_steps=1))
+    track = Track.of(result)
+    shown: list[int] = []
+    lock = threading.Lock()
+
+    def show(t: Track, frame: int) -> None:
+        with lock:
+            shown.append(frame)
+
+    player = Player(show)
+    try:
+        player.set_speed(4.0)  # the 1-step episode in well under a second
+        player.play(track)
+        last = len(track.times) - 1
+        wait_until(lambda: last in shown, 30)
+        with lock:
+            first_pass = list(shown)
+        # In order, starting within the first player tick (4 frames at 4x speed).
+        assert first_pass == sorted(first_pass) and first_pass[0] <= 4
+        wait_until(lambda: shown[-1] < last, 30)  # looped back to the start
+        player.set_paused(True)
+        time.sleep(0.1)
+        with lock:
+            count = len(shown)
+        time.sleep(0.3)
+        assert len(shown) == count  # nothing new while paused
+        player.set_paused(False)
+        wait_until(lambda: len(shown) > count, 30)
+        t1 = track.step_start(0)
+        assert t1 == pytest.approx(track.times[0])
+    finally:
+        player.close()
+
+
+def test_player_waits_for_frames_still_being_simulated() -> None:
+    track = Track()
+    shown: list[int] = []
+    player = Player(lambda t, frame: shown.append(frame))
+    pose = Pose(qpos=np.zeros(3), com=np.zeros(3), crutch_force=(0.0, 0.0))
+    try:
+        track.add(0.0, pose)
+        player.play(track)
+        wait_until(lambda: shown == [0])
+        time.sleep(0.2)  # the clock passed the newest frame: it holds, no loop, no error
+        track.add(0.02, pose)
+        wait_until(lambda: shown == [0, 1])
+    finally:
+        player.close()
+
+
+class _NoStore:
+    def started(self, job_id: int) -> None: ...
+
+    def updated(self, job_id: int, update: dict, checkpoint: dict) -> None: ...
+
+    def finished(self, job_id: int, status: str, result, error) -> None: ...
+
+
+def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
+    jobs = JobQueue(_NoStore(), workers=1)
+    try:
+        cache = LandscapeCache(jobs)
+        spec = LandscapeSpec(
+            EpisodeSpec(k=9.0, t=9.0, slope_deg=6.0, n_steps=1, fixed_step_m=0.2),
+            ks=(1.0, 2.0),
+            ts=(-0.3, 0.1),
+        )
+        # k, t, the fixed step and recording of the base are not the grid's.
+        assert spec.base.fixed_step_m is None and not spec.base.record
+        progress: list[tuple[int, int]] = []
+        land = cache.get(spec, lambda done, total: progress.append((done, total)))
+        assert progress[-1] == (4, 4)
+        assert land.cost.shape == land.m.shape == (2, 2)
+        for i, t in enumerate(spec.ts):
+            for j, k in enumerate(spec.ks):
+                direct = run_episode(EpisodeSpec(k=k, t=t, slope_deg=6.0, n_steps=1, record=False))
+                assert land.cost[i, j] == direct.cost and land.m[i, j] == direct.m
+        # t = -0.3 is a backward step: it does not walk; t = 0.1 does.
+        assert not land.completed[0].any() and land.completed[1].all()
+        assert cache.get(spec) is land and cache.cached(spec) is land
+        with pytest.raises(ValueError, match="at least 2"):
+            LandscapeSpec(spec.base, ks=(1.0,))
+    finally:
+        jobs.close()
