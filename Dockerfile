@@ -15,7 +15,7 @@ RUN pip install --no-cache-dir .
 
 USER 10001
 WORKDIR /home/exogait
-# 8000: REST API; 8080: live view (viser).
-EXPOSE 8000 8080
+# 8000: the REST API and the live view at /live/ (viser itself listens on loopback only).
+EXPOSE 8000
 ENV EXOGAIT_DATABASE_URL=sqlite:////home/exogait/data/exogait.sqlite3
 CMD ["exogait", "serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -14,7 +14,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import msgspec
 import pytest
 import viser
 import websockets.exceptions
@@ -24,7 +23,7 @@ from playwright.sync_api import Browser, Page, expect, sync_playwright
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from serving import Server, add_user, free_port
 
-from exogait.web.bench import CHROMIUM, CHROMIUM_ARGS
+from exogait.web.bench import CHROMIUM, CHROMIUM_ARGS, camera_message
 
 API = "/api/v1"
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
@@ -155,19 +154,7 @@ def test_bypassing_the_proxy_shows_nothing(live: dict) -> None:
         f"ws://127.0.0.1:{live['live_port']}", subprotocols=[f"viser-v{viser.__version__}"]
     ) as ws:
         # viser counts a client as connected once it reports its camera, as a browser does.
-        camera = {
-            "type": "ViewerCameraMessage",
-            "wxyz": (1.0, 0.0, 0.0, 0.0),
-            "position": (0.0, -3.0, 1.0),
-            "fov": 1.0,
-            "near": 0.01,
-            "far": 100.0,
-            "image_height": 480,
-            "image_width": 640,
-            "look_at": (0.0, 0.0, 0.0),
-            "up_direction": (0.0, 0.0, 1.0),
-        }
-        ws.send(msgspec.msgpack.encode(camera))
+        ws.send(camera_message())
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline and b"Sign in first" not in received:
             try:

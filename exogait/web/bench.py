@@ -10,7 +10,9 @@ signed in through ``/live/`` like a clinician. Two figures:
   and with 5 browsers connected at once (counted in the browsers), and the poses the server
   sent each of them. Every browser renders the 3-D view in software (SwiftShader) on the same
   cores as the server, so with 5 browsers on a small machine the browsers' own rendering, not
-  the server, is what limits the figure; the sent rate shows the server's side.
+  the server, is what limits the figure; the sent rate shows the server's side, and the same
+  count for websocket clients that sign in alike but render nothing shows what the server
+  delivers when the browsers run elsewhere, as they do in a clinic.
 """
 
 from __future__ import annotations
@@ -37,6 +39,63 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 TIMEOUT_MS = 90_000
+
+
+def camera_message() -> bytes:
+    """The camera report a viser client sends first (viser counts a client as connected once
+    it has one), msgpack-encoded as viser's client does."""
+    import msgspec
+
+    return msgspec.msgpack.encode(
+        {
+            "type": "ViewerCameraMessage",
+            "wxyz": (1.0, 0.0, 0.0, 0.0),
+            "position": (0.0, -3.0, 1.0),
+            "fov": 1.0,
+            "near": 0.01,
+            "far": 100.0,
+            "image_height": 480,
+            "image_width": 640,
+            "look_at": (0.0, 0.0, 0.0),
+            "up_direction": (0.0, 0.0, 1.0),
+        }
+    )
+
+
+def _raw_clients(url: str, token: str, n: int, seconds: float) -> list[float]:
+    """Frames per second each of ``n`` websocket clients receives through ``/live``: signed
+    in like a browser (the cookie) but rendering nothing."""
+    import viser
+    import websockets.sync.client
+
+    rates = [0.0] * n
+    ready = threading.Barrier(n + 1)
+
+    def client(i: int) -> None:
+        with websockets.sync.client.connect(
+            url.replace("http://", "ws://") + "/live",
+            subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+            additional_headers={"Cookie": f"exogait_live={token}"},
+            max_size=None,
+        ) as ws:
+            ws.send(camera_message())
+            settle = time.monotonic() + 4.0  # past the session's first episode
+            while time.monotonic() < settle:
+                ws.recv(timeout=5)
+            ready.wait()
+            count, end = 0, time.monotonic() + seconds
+            while time.monotonic() < end:
+                ws.recv(timeout=5)
+                count += 1
+            rates[i] = count / seconds
+
+    threads = [threading.Thread(target=client, args=(i,)) for i in range(n)]
+    for t in threads:
+        t.start()
+    ready.wait()
+    for t in threads:
+        t.join()
+    return rates
 
 
 def _free_port() -> int:
@@ -121,6 +180,11 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                     page.get_by_text("Cost R = ").first.wait_for(timeout=TIMEOUT_MS)
                     return page
 
+                rates = _raw_clients(server.url, token, many, seconds)
+                yield (
+                    f"pose updates per second received, {many} websocket clients that render "
+                    f"nothing: min {min(rates):.0f}, mean {statistics.mean(rates):.0f}"
+                )
                 first = open_page(1280, 800)
                 yield from _latency(first, server.sessions[0], changes)
                 for n in (1, many):

@@ -15,6 +15,7 @@ import logging
 import secrets
 import threading
 import time
+import warnings
 
 import viser
 
@@ -35,6 +36,8 @@ class LiveView:
 
     def __init__(self, db: Database, jobs: JobQueue, port: int = 0) -> None:
         self.ctx = LiveContext(db=db, jobs=jobs, landscapes=LandscapeCache(jobs))
+        # A tab that closes mid-frame: viser warns of every update still in flight for it.
+        warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
         self._tickets: dict[str, tuple[int, float]] = {}
         self._sessions: dict[int, LiveSession] = {}
         self._lock = threading.Lock()

@@ -122,6 +122,10 @@ class HehaScene:
             wxyz=(math.cos(-a / 2), 0.0, math.sin(-a / 2), 0.0),
         )
 
+    @property
+    def slope_deg(self) -> float:
+        return math.degrees(self._slope_rad)
+
     def ground_z(self, x: float) -> float:
         return x * math.tan(self._slope_rad)
 

@@ -242,7 +242,7 @@ class LiveSession:
         self.rerun()
 
     def _episode_started(self, spec: EpisodeSpec, track: Track) -> None:
-        if abs(math.radians(spec.slope_deg) - self.scene._slope_rad) > 1e-9:
+        if abs(spec.slope_deg - self.scene.slope_deg) > 1e-9:
             self.scene.set_slope(spec.slope_deg)
         self.player.play(track)
 
