@@ -277,11 +277,19 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
             seen.add(job_text.inner_text(timeout=1000))
         page.wait_for_timeout(50)
     # Progress was shown update by update on the way.
-    assert any(re.search(r"update [12]/2, \[k, t\] = ", text) for text in seen), seen
+    assert any(re.search(r"update \d/2, \[k, t\] = ", text) for text in seen), seen
     job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
     progress = page.get_by_role("progressbar").first
     assert float(progress.get_attribute("aria-valuenow")) == pytest.approx(100.0)
-    assert page.locator(".uplot").count() >= 4  # cost, pitch variance, stable steps, load
+    # Four curves (cost, pitch variance, stable steps, crutch load), each with the job's
+    # points: hovering a plot shows the value under the cursor in its legend.
+    plots = page.locator(".uplot")
+    assert plots.count() >= 4
+    for i in range(4):
+        plots.nth(i).scroll_into_view_if_needed()
+        plots.nth(i).locator(".u-over").hover()
+        values = plots.nth(i).locator(".u-value").all_inner_texts()
+        assert any(re.fullmatch(r"-?\d+(\.\d+)?", v.strip()) for v in values[1:]), values
 
     headers = {"Authorization": f"Bearer {live['tokens']['alice']}"}
     job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()

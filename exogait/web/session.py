@@ -161,6 +161,7 @@ class LiveSession:
                     empty,
                     ({"label": "update"}, {"label": label, "stroke": f"rgb{colour}"}),
                     title=label,
+                    scales={"x": {"time": False}},  # x is the update index, not a date
                     aspect=2.5,
                 )
                 for key, label, colour in CURVES
