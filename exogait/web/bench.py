@@ -9,9 +9,10 @@ signed in through ``/live/`` like a clinician. Two figures:
 - pose updates per second: websocket frames each browser receives during playback, with 1
   and with 5 browsers connected at once (counted in the browsers), and the poses the server
   sent each of them. Every browser renders the 3-D view in software (SwiftShader) on the same
-  cores as the server; they run at nice 10 so that the server keeps the CPU it would have in a
-  clinic, where the browsers run on their own computers. The same count for websocket clients
-  that sign in alike but render nothing shows the server's side alone.
+  cores as the server. viser sends a browser what it can take (a slow reader's updates are
+  merged, not queued), so a browser short of CPU receives, and is sent, fewer poses. The same
+  count for websocket clients that sign in alike but render nothing shows the server's side
+  alone.
 """
 
 from __future__ import annotations
@@ -97,15 +98,6 @@ def _raw_clients(url: str, token: str, n: int, seconds: float) -> list[float]:
     return rates
 
 
-def _niced_chromium(folder: Path) -> str:
-    """A launcher running chromium at nice 10: in a clinic the browsers run on their own
-    computers, so here they must not take the server's CPU away from it."""
-    launcher = folder / "chromium-niced"
-    launcher.write_text(f'#!/bin/sh\nexec nice -n 10 {CHROMIUM} "$@"\n')
-    launcher.chmod(0o755)
-    return str(launcher)
-
-
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -169,12 +161,10 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                 launched: list[Any] = []
                 frames: list[list[float]] = []
 
-                launcher = _niced_chromium(Path(tmp))
-
                 def open_page(width: int, height: int) -> Any:
                     # A browser process each: one shared GPU process would serialise the
                     # software rendering of every page.
-                    browser = p.chromium.launch(executable_path=launcher, args=CHROMIUM_ARGS)
+                    browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
                     launched.append(browser)
                     page = browser.new_context(viewport={"width": width, "height": height})
                     page = page.new_page()
