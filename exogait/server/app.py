@@ -1,7 +1,9 @@
 """The REST API (FastAPI) under ``/api/v1``: patients, profiles, episodes, learning jobs.
 
-Everything but ``/health`` needs ``Authorization: Bearer <token>``. A clinician sees only
-their own patients, profiles, jobs and episodes (another's answer 404); an admin sees all.
+Everything but ``/health`` and the live view needs ``Authorization: Bearer <token>``; the
+live view (``/live/``, ``exogait.web.proxy``) signs in with the same token, kept in a cookie.
+A clinician sees only their own patients, profiles, jobs and episodes (another's answer 404);
+an admin sees all.
 Simulation never runs on the event loop: episodes run in a thread pool with a time limit,
 learning jobs in the shared ``JobQueue``. Storage errors map to 404 / 409 / 422; anything
 unexpected is logged and answered 500 with a short message, never a stack trace.

@@ -40,6 +40,7 @@ class LiveView:
         warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
         self._tickets: dict[str, tuple[int, float]] = {}
         self._sessions: dict[int, LiveSession] = {}
+        self._gone: set[int] = set()  # clients that left before their session was made
         self._lock = threading.Lock()
         # viser prints its own address on start; browsers must not be sent there (it is the
         # unauthenticated side of the proxy), so the banner is swallowed.
@@ -102,11 +103,17 @@ class LiveView:
             client.gui.add_markdown("**The live view could not start; the error is logged.**")
             return
         with self._lock:
-            self._sessions[client.client_id] = session
+            gone = client.client_id in self._gone
+            if not gone:
+                self._sessions[client.client_id] = session
+        if gone:  # the tab closed while its session was being built
+            session.close()
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             session = self._sessions.pop(client.client_id, None)
+            if session is None:
+                self._gone.add(client.client_id)
         if session is not None:
             session.close()
 
