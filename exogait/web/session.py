@@ -127,6 +127,7 @@ class LiveSession:
         names = [self._patient_label(p) for p in self._patients] or [DEMO_PATIENT]
         with gui.add_folder("Patient and gait"):
             self.patient = gui.add_dropdown("Patient", tuple(names), initial_value=names[0])
+            self.refresh = gui.add_button("Refresh patient list")
             self.k = gui.add_slider("k", DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0], 0.01, 1.53)
             self.t = gui.add_slider("t (m)", DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1], 0.005, 0.13)
             self.slope = gui.add_slider("slope (deg)", 0.0, MAX_SLOPE_DEG, 0.5, 12.0)
@@ -178,6 +179,7 @@ class LiveSession:
                         self.fixed, self.fixed_m):  # fmt: skip
             control.on_update(lambda _e: self.rerun())
         self.patient.on_update(lambda _e: self._patient_changed())
+        self.refresh.on_click(lambda _e: self._refresh_patients())
         self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
         self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
         self.go_step.on_update(lambda _e: self._seek_step(int(self.go_step.value) - 1))
@@ -234,6 +236,15 @@ class LiveSession:
         self.last_change_at = time.perf_counter()
         self.status.content = "simulating…"
         self.episodes.request(spec)
+
+    def _refresh_patients(self) -> None:
+        """Re-read the clinician's patients (added or renamed since the tab opened)."""
+        current = self.patient_row()
+        self._patients = patient_store.list_patients(self.ctx.db, self.user)
+        names = [self._patient_label(p) for p in self._patients] or [DEMO_PATIENT]
+        keep = [self._patient_label(p) for p in self._patients if current and p.id == current.id]
+        self.patient.options = tuple(names)
+        self.patient.value = keep[0] if keep else names[0]
 
     def _patient_changed(self) -> None:
         body = self.patient_body()
