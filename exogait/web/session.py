@@ -7,7 +7,6 @@ runner's (learning jobs, cost landscapes); this module only wires controls to th
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import threading
@@ -104,7 +103,6 @@ class LiveSession:
         self.result: EpisodeResult | None = None
         self.job_id: int | None = None
         self.job_events: list[dict[str, Any]] = []
-        self.job_status: str | None = None
         self.last_change_at: float | None = None
         self.latencies_s: list[float] = []
         self._landscape: Any = None
@@ -124,7 +122,7 @@ class LiveSession:
         gui = self.client.gui
         gui.configure_theme(control_width="large", show_share_button=False)
         gui.add_markdown(f"**exogait live view** — signed in as **{self.user.name}**")
-        names = [self._patient_label(p) for p in self._patients] or [DEMO_PATIENT]
+        names = self._patient_names()
         with gui.add_folder("Patient and gait"):
             self.patient = gui.add_dropdown("Patient", tuple(names), initial_value=names[0])
             self.refresh = gui.add_button("Refresh patient list")
@@ -193,6 +191,10 @@ class LiveSession:
     def _patient_label(p: Any) -> str:
         return f"{p.code} (#{p.id}, {p.mass_kg:g} kg, {p.height_m:g} m)"
 
+    def _patient_names(self) -> list[str]:
+        """The dropdown's entries: the clinician's patients, or the demo body if none."""
+        return [self._patient_label(p) for p in self._patients] or [DEMO_PATIENT]
+
     def patient_row(self) -> Any | None:
         names = [self._patient_label(p) for p in self._patients]
         value = self.patient.value if hasattr(self, "patient") else None
@@ -241,7 +243,7 @@ class LiveSession:
         """Re-read the clinician's patients (added or renamed since the tab opened)."""
         current = self.patient_row()
         self._patients = patient_store.list_patients(self.ctx.db, self.user)
-        names = [self._patient_label(p) for p in self._patients] or [DEMO_PATIENT]
+        names = self._patient_names()
         keep = [self._patient_label(p) for p in self._patients if current and p.id == current.id]
         self.patient.options = tuple(names)
         self.patient.value = keep[0] if keep else names[0]
@@ -362,7 +364,6 @@ class LiveSession:
                 return
             self.job_id = job_id
             self.job_events = []
-            self.job_status = "queued"
         self.job_text.content = f"job {job_id}: queued"
         self.progress.value = 0.0
         self.cancel.disabled = False
@@ -381,7 +382,6 @@ class LiveSession:
             with self._lock:
                 self.job_events.append(event)
                 updates = [e for e in self.job_events if e["type"] == "update"]
-                self.job_status = "running"
             x = np.array([e["index"] for e in updates], dtype=float)
             for key, plot in self.curves.items():
                 y = np.array([np.nan if e[key] is None else e[key] for e in updates], float)
@@ -399,8 +399,6 @@ class LiveSession:
             self._redraw_landscape()
         elif event["type"] == "end":
             status = event["status"]
-            with self._lock:
-                self.job_status = status
             self.cancel.disabled = True
             self.save.disabled = status != "succeeded"
             if status == "succeeded":
@@ -440,8 +438,7 @@ class LiveSession:
     # -- the cost landscape ------------------------------------------------------------------
 
     def landscape_spec(self) -> LandscapeSpec:
-        base = dataclasses.replace(self.episode_spec(), fixed_step_m=None, record=False)
-        return LandscapeSpec(base)
+        return LandscapeSpec(self.episode_spec())  # it drops the fixed step and recording
 
     def _compute_landscape(self) -> None:
         try:
