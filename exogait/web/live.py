@@ -40,7 +40,8 @@ class LiveView:
         warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
         self._tickets: dict[str, tuple[int, float]] = {}
         self._sessions: dict[int, LiveSession] = {}
-        self._gone: set[int] = set()  # clients that left before their session was made
+        self._building: set[int] = set()  # clients whose session is being made
+        self._gone: set[int] = set()  # ... and which left meanwhile
         self._lock = threading.Lock()
         # viser prints its own address on start; browsers must not be sent there (it is the
         # unauthenticated side of the proxy), so the banner is swallowed.
@@ -96,24 +97,30 @@ class LiveView:
                 "page and sign in with your API token."
             )
             return
+        cid = client.client_id
+        with self._lock:
+            self._building.add(cid)
         try:
             session = LiveSession(self.ctx, client, user)
         except Exception:
             log.exception("could not open a live session")
             client.gui.add_markdown("**The live view could not start; the error is logged.**")
-            return
+            session = None
         with self._lock:
-            gone = client.client_id in self._gone
-            if not gone:
-                self._sessions[client.client_id] = session
-        if gone:  # the tab closed while its session was being built
+            self._building.discard(cid)
+            gone = cid in self._gone
+            self._gone.discard(cid)
+            if session is not None and not gone:
+                self._sessions[cid] = session
+        if session is not None and gone:  # the tab closed while its session was being built
             session.close()
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
+        cid = client.client_id
         with self._lock:
-            session = self._sessions.pop(client.client_id, None)
-            if session is None:
-                self._gone.add(client.client_id)
+            session = self._sessions.pop(cid, None)
+            if session is None and cid in self._building:
+                self._gone.add(cid)
         if session is not None:
             session.close()
 
