@@ -22,7 +22,14 @@ from playwright.sync_api import Browser, Page, expect, sync_playwright
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from serving import Server, add_user, free_port
 
-from exogait.web.bench import CHROMIUM, CHROMIUM_ARGS, camera_message
+from exogait.web.bench import (
+    CHROMIUM,
+    CHROMIUM_ARGS,
+    camera_message,
+    labelled,
+    sign_in,
+    slider_thumb,
+)
 
 API = "/api/v1"
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
@@ -72,24 +79,12 @@ def open_page(browser: Browser, url: str, token: str | None) -> Page:
     """A new browser context (its own cookies), signed in with ``token`` if given."""
     context = browser.new_context(viewport={"width": 1400, "height": 900})
     page = context.new_page()
-    page.goto(f"{url}/live/")
-    if token is not None:
-        page.fill("#token", token)
-        page.click("button[type=submit]")
+    if token is None:
+        page.goto(f"{url}/live/")
+    else:
+        sign_in(page, url, token)
         expect(page.get_by_text("signed in as")).to_be_visible(timeout=SLOW_MS)
     return page
-
-
-def thumb(page: Page, label: str):
-    """The draggable thumb of the slider labelled ``label`` (keyboard-operable)."""
-    target = page.locator("label", has_text=re.compile(f"^{re.escape(label)}$")).first
-    return page.locator(f"[id='{target.get_attribute('for')}'] [role=slider]")
-
-
-def number_input(page: Page, label: str):
-    """The text box of the number control labelled ``label``."""
-    target = page.locator("label", has_text=re.compile(f"^{re.escape(label)}$")).first
-    return page.locator(f"[id='{target.get_attribute('for')}']")
 
 
 def status_text(page: Page) -> str:
@@ -176,7 +171,7 @@ def test_sign_in_in_the_browser(live: dict, browser: Browser) -> None:
     expect(page.get_by_text("signed in as")).to_contain_text("alice", timeout=SLOW_MS)
     expect(page.get_by_text("Connected")).to_be_visible(timeout=SLOW_MS)
     # Only alice's own patient is offered.
-    patient = number_input(page, "Patient")
+    patient = labelled(page, "Patient")
     assert patient.input_value().startswith("A001")
     patient.click()
     options = page.get_by_role("option").all_inner_texts()
@@ -213,7 +208,7 @@ def test_moving_k_walks_a_new_episode_and_playback_streams(live: dict, browser: 
     table = step_table(page)
     assert table.count("yes") == 6
 
-    k = thumb(page, "k")
+    k = slider_thumb(page, "k")
     assert k.get_attribute("aria-valuenow") == "1.53"
     k.focus()
     for _ in range(20):
@@ -243,13 +238,13 @@ def test_two_pages_keep_their_own_parameters(live: dict, browser: Browser) -> No
     b = open_page(browser, live["url"], live["tokens"]["bob"])
     b_first = wait_for_episode(b)
     wait_for_episode(a)
-    slope = thumb(a, "slope (deg)")
+    slope = slider_thumb(a, "slope (deg)")
     slope.focus()
     for _ in range(4):
         slope.press("ArrowLeft")  # 12 -> 10 degrees
     expect(slope).to_have_attribute("aria-valuenow", "10")
-    expect(thumb(b, "slope (deg)")).to_have_attribute("aria-valuenow", "12")
-    expect(thumb(b, "k")).to_have_attribute("aria-valuenow", "1.53")
+    expect(slider_thumb(b, "slope (deg)")).to_have_attribute("aria-valuenow", "12")
+    expect(slider_thumb(b, "k")).to_have_attribute("aria-valuenow", "1.53")
     b.wait_for_timeout(1500)
     assert status_text(b) == b_first  # b walked nothing new
     a.context.close()
@@ -260,7 +255,7 @@ def test_two_pages_keep_their_own_parameters(live: dict, browser: Browser) -> No
 
 
 def set_number(page: Page, label: str, value: str) -> None:
-    box = number_input(page, label)
+    box = labelled(page, label)
     box.fill(value)
     box.press("Enter")
 
@@ -295,7 +290,7 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
 
     best = min(job["history"], key=lambda r: r["evaluation"]["cost"])["theta"]
     page.get_by_role("button", name="Play best gait so far").click()
-    k_thumb = thumb(page, "k")
+    k_thumb = slider_thumb(page, "k")
     expect(k_thumb).not_to_have_attribute("aria-valuenow", "1.53", timeout=SLOW_MS)
     assert float(k_thumb.get_attribute("aria-valuenow")) == pytest.approx(best[0], abs=0.006)
 
@@ -337,7 +332,7 @@ def test_a_job_started_over_rest_shows_up_live(live: dict, browser: Browser) -> 
 def test_cost_landscape_is_drawn(live: dict, browser: Browser) -> None:
     page = open_page(browser, live["url"], live["tokens"]["bob"])
     first = wait_for_episode(page)
-    steps = thumb(page, "steps N")
+    steps = slider_thumb(page, "steps N")
     steps.focus()
     for _ in range(5):
         steps.press("ArrowLeft")  # 6 -> 1 step: the 117 cells walk in seconds

@@ -41,6 +41,24 @@ CHROMIUM_ARGS = [
 TIMEOUT_MS = 90_000
 
 
+def sign_in(page: Any, base_url: str, token: str) -> None:
+    """Open ``/live/`` in a Playwright page and sign in with an API token, as a clinician does."""
+    page.goto(f"{base_url}/live/")
+    page.fill("#token", token)
+    page.click("button[type=submit]")
+
+
+def labelled(page: Any, label: str) -> Any:
+    """The viser control whose label reads exactly ``label`` (its number box, dropdown...)."""
+    target = page.locator("label", has_text=re.compile(f"^{re.escape(label)}$")).first
+    return page.locator(f"[id='{target.get_attribute('for')}']")
+
+
+def slider_thumb(page: Any, label: str) -> Any:
+    """The draggable, keyboard-operable thumb of the slider labelled ``label``."""
+    return labelled(page, label).locator("[role=slider]")
+
+
 def camera_message() -> bytes:
     """The camera report a viser client sends first (viser counts a client as connected once
     it has one), msgpack-encoded as viser's client does."""
@@ -174,9 +192,7 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                         "websocket",
                         lambda ws: ws.on("framereceived", lambda _f: times.append(time.time())),
                     )
-                    page.goto(f"{server.url}/live/")
-                    page.fill("#token", token)
-                    page.click("button[type=submit]")
+                    sign_in(page, server.url, token)
                     page.get_by_text("Cost R = ").first.wait_for(timeout=TIMEOUT_MS)
                     return page
 
@@ -212,8 +228,7 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
 
 def _latency(page: Any, session: Any, changes: int) -> Iterator[str]:
     """Press the k slider ``changes`` times, each after the previous episode finished."""
-    label = page.locator("label", has_text=re.compile("^k$")).first
-    thumb = page.locator(f"[id='{label.get_attribute('for')}'] [role=slider]")
+    thumb = slider_thumb(page, "k")
     thumb.focus()
     for _ in range(changes):
         before = len(session.latencies_s)
