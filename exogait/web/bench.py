@@ -203,7 +203,7 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                 )
                 first = open_page(1280, 800)
                 yield from _latency(first, server.sessions[0], changes)
-                for n in (1, many):
+                for n in sorted({1, many}):  # --browsers 1 counts once
                     while len(frames) < n:
                         open_page(320, 240)
                     first.wait_for_timeout(2000)  # every page past its first episode
