@@ -266,13 +266,28 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     page = open_page(browser, live["url"], live["tokens"]["alice"])
     wait_for_episode(page)
     set_number(page, "rollouts K", "2")
-    set_number(page, "updates", "2")
+    set_number(page, "updates", "3")
+    # Every text the job line shows, as the page shows it (playback keeps running meanwhile).
+    page.evaluate(
+        """() => { window.jobTexts = [];
+        new MutationObserver(() => {
+          for (const el of document.querySelectorAll('p')) {
+            const s = el.innerText;
+            if (/^job \\d+: /.test(s) && !window.jobTexts.includes(s)) window.jobTexts.push(s);
+          }
+        }).observe(document.body, {subtree: true, childList: true, characterData: true}); }"""
+    )
     page.get_by_role("button", name="Start learning").click()
     job_text = page.get_by_text(re.compile(r"^job \d+: "))
     expect(job_text).to_contain_text("succeeded", timeout=2 * SLOW_MS)
     job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
     progress = page.get_by_role("progressbar").first
     assert float(progress.get_attribute("aria-valuenow")) == pytest.approx(100.0)
+    # Progress showed live, update by update, while the episode played: not only at the end.
+    seen = page.evaluate("window.jobTexts")
+    updates = [t for t in seen if re.match(rf"job {job_id}: update [0-3]/3, ", t)]
+    assert len(updates) >= 2, seen  # of 4; two may land between the same two frames
+    assert seen.index(updates[0]) < seen.index(next(t for t in seen if "succeeded" in t))
     # Four curves (cost, pitch variance, stable steps, crutch load), each with the job's
     # points: hovering a plot shows the value under the cursor in its legend.
     plots = page.locator(".uplot")
@@ -287,6 +302,7 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()
     assert job["status"] == "succeeded" and job["patient_id"] == live["patients"]["alice"]
     assert job["spec"]["n_rollouts"] == 2 and job["spec"]["n_steps"] == 6
+    assert job["spec"]["n_updates"] == 3
 
     best = min(job["history"], key=lambda r: r["evaluation"]["cost"])["theta"]
     page.get_by_role("button", name="Play best gait so far").click()

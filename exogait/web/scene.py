@@ -29,6 +29,8 @@ GROUND = "/fixed_bodies/world/ground"
 """mjviser's name for the ground plane of the display model (body "world", geom "ground")."""
 CAMERA_POSITION = (0.6, -3.2, 0.5)
 """Side view from the patient's right, relative to the trunk (mjviser moves the world)."""
+DETAILED_ENVIRONMENT_INTENSITY = 0.8
+"""mjviser's own environment-map intensity, restored when detailed lighting is chosen."""
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,13 @@ def _loop(points: np.ndarray) -> np.ndarray:
 class HehaScene:
     """The scene of one client: bodies, slope, CoM, support polygon, DMP path, crutch forces."""
 
-    def __init__(self, client: viser.ClientHandle, patient: Patient, slope_deg: float) -> None:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        patient: Patient,
+        slope_deg: float,
+        detailed_lighting: bool = False,
+    ) -> None:
         self.client = client
         self.patient = patient
         # A display model of its own: mjviser rescales the model's visual settings, and the
@@ -105,6 +113,7 @@ class HehaScene:
         self.goal = scene.add_icosphere(f"{OVERLAY}/goal", radius=0.03, color=(50, 90, 230))
         self.goal_label = scene.add_label(f"{OVERLAY}/goal_label", "", font_screen_scale=0.8)
         self.set_slope(slope_deg)
+        self.set_lighting(detailed_lighting)
         client.camera.position = CAMERA_POSITION
         client.camera.look_at = (0.0, 0.0, -0.1)
 
@@ -121,6 +130,19 @@ class HehaScene:
             plane_color=(200, 190, 170),
             wxyz=(math.cos(-a / 2), 0.0, math.sin(-a / 2), 0.0),
         )
+
+    def set_lighting(self, detailed: bool) -> None:
+        """Detailed: mjviser's environment map and shadow-casting lights. Plain (the default):
+        neither. A browser rendering in software (no GPU: many clinic PCs and remote desktops,
+        and every headless test browser here) draws a frame of the detailed scene in seconds
+        under load, and viser's client applies the panel's updates (job progress, curves)
+        only between frames while poses stream, so they would lag that much."""
+        scene = self.client.scene
+        if detailed:
+            scene.configure_environment_map(environment_intensity=DETAILED_ENVIRONMENT_INTENSITY)
+        else:
+            scene.configure_environment_map(hdri=None)
+        scene.configure_default_lights(True, cast_shadow=detailed)
 
     @property
     def slope_deg(self) -> float:

@@ -140,6 +140,12 @@ class LiveSession:
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1")
             self.paused = gui.add_checkbox("pause", False)
             self.go_step = gui.add_slider("go to step", 1, 6, 1, 1)
+            self.detailed = gui.add_checkbox(
+                "detailed lighting",
+                False,
+                hint="Environment map and shadows: needs a GPU. Without one the 3-D view "
+                "and this panel's updates lag.",
+            )
         with gui.add_folder("Steps"):
             self.table = gui.add_markdown("")
         with gui.add_folder("Learning (PI²)"):
@@ -180,6 +186,7 @@ class LiveSession:
         self.refresh.on_click(lambda _e: self._refresh_patients())
         self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
         self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
+        self.detailed.on_update(lambda _e: self.scene.set_lighting(self.detailed.value))
         self.go_step.on_update(lambda _e: self._seek_step(int(self.go_step.value) - 1))
         self.start.on_click(lambda _e: self._start_learning())
         self.cancel.on_click(lambda _e: self._cancel_learning())
@@ -251,7 +258,7 @@ class LiveSession:
     def _patient_changed(self) -> None:
         body = self.patient_body()
         if body != self.scene.patient:
-            self.scene = HehaScene(self.client, body, float(self.slope.value))
+            self.scene = HehaScene(self.client, body, float(self.slope.value), self.detailed.value)
         self._follow_active_job()
         self.rerun()
 
