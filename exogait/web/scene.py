@@ -29,6 +29,8 @@ GROUND = "/fixed_bodies/world/ground"
 """mjviser's name for the ground plane of the display model (body "world", geom "ground")."""
 CAMERA_POSITION = (0.6, -3.2, 0.5)
 """Side view from the patient's right, relative to the trunk (mjviser moves the world)."""
+HIDDEN_SITE_GROUP = 4
+"""A site group mjviser (like MuJoCo's viewer) hides by default."""
 DETAILED_ENVIRONMENT_INTENSITY = 0.8
 """mjviser's own environment-map intensity, restored when detailed lighting is chosen."""
 
@@ -88,6 +90,9 @@ class HehaScene:
         # episodes' cached models must never change.
         self.heha: HEHA = build(patient, Terrain(0.0))
         model = self.heha.model
+        # The sensor sites (IMU, ankles, crutch tips) are markers for the controller, not for
+        # the clinician: a hidden group keeps mjviser from drawing and streaming them.
+        model.site_group[:] = HIDDEN_SITE_GROUP
         self.data = mujoco.MjData(model)
         self.bodies = ViserMujocoScene(client, model, num_envs=1)  # type: ignore[arg-type]
         self.weight_n = self.heha.total_mass_kg * 9.81
