@@ -321,6 +321,29 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     page.context.close()
 
 
+def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> None:
+    """Cancel stops the page's job within an update; starting with the fixed-step baseline on
+    says that the baseline takes no part in learning."""
+    page = open_page(browser, live["url"], live["tokens"]["bob"])
+    wait_for_episode(page)
+    labelled(page, "fixed-step baseline").check()
+    set_number(page, "rollouts K", "2")
+    set_number(page, "updates", "50")
+    page.get_by_role("button", name="Start learning").click()
+    expect(page.get_by_text("the fixed-step baseline takes no part")).to_be_visible(timeout=SLOW_MS)
+    job_text = page.get_by_text(re.compile(r"^job \d+: "))
+    expect(job_text).to_contain_text("update 0/50", timeout=SLOW_MS)
+    job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
+    page.get_by_role("button", name="Cancel").click()
+    expect(job_text).to_contain_text("cancelled", timeout=SLOW_MS)
+    headers = {"Authorization": f"Bearer {live['tokens']['bob']}"}
+    job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()
+    assert job["status"] == "cancelled"
+    assert 1 <= len(job["history"]) < 10
+    assert page.get_by_role("button", name="Cancel").is_disabled()
+    page.context.close()
+
+
 def test_a_job_started_over_rest_shows_up_live(live: dict, browser: Browser) -> None:
     page = open_page(browser, live["url"], live["tokens"]["alice"])
     wait_for_episode(page)

@@ -328,6 +328,14 @@ class LiveSession:
         except ValueError as exc:
             self.notify("Cannot start learning", str(exc), error=True)
             return
+        if self.fixed.value:
+            # The baseline has no parameter to learn: say so rather than learn silently
+            # something other than what the page shows.
+            self.notify(
+                "Learning k and t",
+                "PI² learns the CoM-following goal's k and t from the sliders' values; the "
+                "fixed-step baseline takes no part in learning.",
+            )
         try:
             job = launch(self.ctx.db, self.ctx.jobs, self.user, spec, row.id)
         except QueueFull:
