@@ -7,12 +7,13 @@ signed in through ``/live/`` like a clinician. Two figures:
 - slider change to first frame: from the moment the server receives a changed k (the slider's
   update message) until the first pose of the new episode is sent to that browser;
 - pose updates per second: websocket frames each browser receives during playback, with 1
-  and with 5 browsers connected at once (counted in the browsers), and the poses the server
-  sent each of them. Every browser renders the 3-D view in software (SwiftShader) on the same
-  cores as the server. viser sends a browser what it can take (a slow reader's updates are
-  merged, not queued), so a browser short of CPU receives, and is sent, fewer poses. The same
-  count for websocket clients that sign in alike but render nothing shows the server's side
-  alone.
+  and with 5 browsers connected at once (counted in the browsers), the poses the server
+  sent each of them, and the animation frames each browser drew (how often its 3-D view was
+  redrawn; a browser draws at most one frame per screen refresh, merging the poses between).
+  Every browser renders the 3-D view in software (SwiftShader) on the same cores as the
+  server. viser sends a browser what it can take (a slow reader's updates are merged, not
+  queued), so a browser short of CPU receives, and is sent, fewer poses. The same count for
+  websocket clients that sign in alike but render nothing shows the server's side alone.
 """
 
 from __future__ import annotations
@@ -39,6 +40,12 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 TIMEOUT_MS = 90_000
+DRAWN_FRAMES_SCRIPT = """
+window.__drawn = [];
+const count = () => { window.__drawn.push(Date.now()); requestAnimationFrame(count); };
+requestAnimationFrame(count);
+"""
+"""Records the time of every animation frame the page draws (epoch ms)."""
 
 
 def sign_in(page: Any, base_url: str, token: str) -> None:
@@ -177,6 +184,7 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
         try:
             with sync_playwright() as p:
                 launched: list[Any] = []
+                pages: list[Any] = []
                 frames: list[list[float]] = []
 
                 def open_page(width: int, height: int) -> Any:
@@ -186,6 +194,10 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                     launched.append(browser)
                     page = browser.new_context(viewport={"width": width, "height": height})
                     page = page.new_page()
+                    # The browser's own animation frames (epoch ms), to show how often the
+                    # 3-D view is actually drawn beside how many poses it receives.
+                    page.add_init_script(DRAWN_FRAMES_SCRIPT)
+                    pages.append(page)
                     times: list[float] = []
                     frames.append(times)
                     page.on(
@@ -213,12 +225,18 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                     end = time.time()
                     sent = [s.player.frames_shown - shown.get(id(s), 0) for s in server.sessions]
                     rates = [sum(start <= t < end for t in ts) / (end - start) for ts in frames]
+                    drawn = [
+                        sum(start <= t / 1000 < end for t in page.evaluate("window.__drawn"))
+                        / (end - start)
+                        for page in pages
+                    ]
                     plural = "s" if n > 1 else ""
                     yield (
                         f"pose updates per second received, {n} browser{plural}: "
                         f"min {min(rates):.0f}, mean {statistics.mean(rates):.0f} "
                         f"(goal >= 30 each); sent by the server: min "
-                        f"{min(sent) / (end - start):.0f}"
+                        f"{min(sent) / (end - start):.0f}; frames drawn per second: "
+                        f"min {min(drawn):.0f}, mean {statistics.mean(drawn):.0f}"
                     )
                 for browser in launched:
                     browser.close()
