@@ -138,7 +138,7 @@ class HehaScene:
 
     def set_lighting(self, detailed: bool) -> None:
         """Detailed: mjviser's environment map and shadow-casting lights. Plain (the default):
-        neither. A browser rendering in software (no GPU: many clinic PCs and remote desktops,
+        neither. A browser rendering in software (no GPU: some clinic PCs and remote desktops,
         and every headless test browser here) draws a frame of the detailed scene in seconds
         under load, and viser's client applies the panel's updates (job progress, curves)
         only between frames while poses stream, so they would lag that much."""
