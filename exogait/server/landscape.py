@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,10 +18,29 @@ import numpy as np
 from exogait.models.episode import EpisodeSpec
 from exogait.server.jobs import JobQueue
 
-DEFAULT_KS: tuple[float, ...] = tuple(float(x) for x in np.round(np.linspace(0.6, 2.2, 9), 6))
-DEFAULT_TS: tuple[float, ...] = tuple(float(x) for x in np.round(np.linspace(-0.25, 0.35, 13), 6))
-"""The grid of the paper's region: k 0.6-2.2 and t -0.25-0.35 m hold its four Table 2 starts
-and its optimum [1.53, 0.13]; 9 x 13 = 117 episodes."""
+K_RANGE = (0.6, 2.2)
+T_RANGE_M = (-0.25, 0.35)
+"""The paper's region: k 0.6-2.2 and t -0.25-0.35 m hold its four Table 2 starts and its
+optimum [1.53, 0.13] (the live view's landscape and ``exogait reproduce`` grid both)."""
+
+
+def grid_axis(bounds: tuple[float, float], n: int) -> tuple[float, ...]:
+    """``n`` evenly spaced values from ``bounds[0]`` to ``bounds[1]``, rounded to 1e-6."""
+    return tuple(float(x) for x in np.round(np.linspace(bounds[0], bounds[1], n), 6))
+
+
+def cell_edges(centres: Sequence[float]) -> np.ndarray:
+    """The edges of the grid cells around ``centres`` (a heatmap's pcolormesh coordinates)."""
+    v = np.asarray(centres, dtype=float)
+    if len(v) == 1:
+        return np.array([v[0] - 0.05, v[0] + 0.05])
+    mid = (v[1:] + v[:-1]) / 2
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+DEFAULT_KS = grid_axis(K_RANGE, 9)
+DEFAULT_TS = grid_axis(T_RANGE_M, 13)
+"""The live view's grid: 9 x 13 = 117 episodes."""
 CACHE_SIZE = 32
 
 

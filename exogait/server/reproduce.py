@@ -38,6 +38,7 @@ from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.gait import Z_COM_UNIT_PER_M
 from exogait.models.learning import Learner, LearnSpec
 from exogait.models.patient import Patient
+from exogait.server.landscape import K_RANGE, T_RANGE_M, cell_edges, grid_axis
 from exogait.server.runner import EpisodePool, LearningJob, UpdateEvent
 
 # --- the experiments -------------------------------------------------------------------------
@@ -105,8 +106,8 @@ FULL = Settings(
     n_updates=20,
     learn_steps=6,
     compare_steps=10,
-    grid_k=tuple(float(x) for x in np.round(np.linspace(0.6, 2.2, 17), 6)),
-    grid_t=tuple(float(x) for x in np.round(np.linspace(-0.25, 0.35, 25), 6)),
+    grid_k=grid_axis(K_RANGE, 17),
+    grid_t=grid_axis(T_RANGE_M, 25),
 )
 """The paper's setting: N = 6 and 20 updates for learning, 10-step comparisons, a 17 x 25
 grid (k every 0.1, t every 0.025)."""
@@ -114,8 +115,8 @@ QUICK = Settings(
     n_updates=4,
     learn_steps=4,
     compare_steps=6,
-    grid_k=tuple(float(x) for x in np.round(np.linspace(0.6, 2.2, 5), 6)),
-    grid_t=tuple(float(x) for x in np.round(np.linspace(-0.25, 0.35, 5), 6)),
+    grid_k=grid_axis(K_RANGE, 5),
+    grid_t=grid_axis(T_RANGE_M, 5),
 )
 """Every table, smaller: 4 updates of 4-step episodes, 6-step comparisons, a 5 x 5 grid."""
 
@@ -948,15 +949,8 @@ def plot_landscape(tables: Tables, path: Path) -> Path:
         cost[i, j] = float(r["cost"])
         stable[i, j] = _stable(r)
 
-    def edges(v: list[float]) -> np.ndarray:
-        v = np.asarray(v)
-        if len(v) == 1:
-            return np.array([v[0] - 0.05, v[0] + 0.05])
-        mid = (v[1:] + v[:-1]) / 2
-        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
-
     fig, ax = plt.subplots(figsize=(9, 7.5))
-    ke, te = edges(ks), edges(ts)
+    ke, te = cell_edges(ks), cell_edges(ts)
     ok = np.ma.masked_where(~stable, cost)
     fell = np.ma.masked_where(stable, cost)
     if ok.count():

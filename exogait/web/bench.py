@@ -123,7 +123,8 @@ def _raw_clients(url: str, token: str, n: int, seconds: float) -> list[float]:
     return rates
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A free TCP port on 127.0.0.1 (for the bench's server and the tests' servers)."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -138,7 +139,7 @@ class _Server:
         from exogait.server.app import create_app
 
         self.app = create_app(db_url, workers=1)
-        self.port = _free_port()
+        self.port = free_port()
         config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="error")
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)

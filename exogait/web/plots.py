@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from exogait.server.landscape import Landscape
+from exogait.server.landscape import Landscape, cell_edges
 
 
 def landscape_image(
@@ -21,12 +21,7 @@ def landscape_image(
     from matplotlib.figure import Figure
 
     spec = landscape.spec
-    ks, ts = np.array(spec.ks), np.array(spec.ts)
-
-    def edges(v: np.ndarray) -> np.ndarray:
-        mid = (v[1:] + v[:-1]) / 2
-        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
-
+    k_edges, t_edges = cell_edges(spec.ks), cell_edges(spec.ts)
     dpi = 100
     fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
     canvas = FigureCanvasAgg(fig)  # drawn off-screen, whatever pyplot's backend
@@ -35,10 +30,10 @@ def landscape_image(
     walked = np.ma.masked_where(~done, landscape.cost)
     fell = np.ma.masked_where(done, landscape.cost)
     if walked.count():
-        mesh = ax.pcolormesh(edges(ks), edges(ts), walked, cmap="viridis", shading="flat")
+        mesh = ax.pcolormesh(k_edges, t_edges, walked, cmap="viridis", shading="flat")
         fig.colorbar(mesh, ax=ax, label="cost R (walked all N steps)", pad=0.01)
     if fell.count():
-        ax.pcolormesh(edges(ks), edges(ts), fell, cmap="Greys", shading="flat", alpha=0.8)
+        ax.pcolormesh(k_edges, t_edges, fell, cmap="Greys", shading="flat", alpha=0.8)
     if len(path):
         p = np.array(path)
         ax.plot(p[:, 0], p[:, 1], "-o", color="r", ms=3, lw=1.2, label="PI² path")
