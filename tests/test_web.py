@@ -332,7 +332,8 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     page.get_by_role("button", name="Start learning").click()
     expect(page.get_by_text("the fixed-step baseline takes no part")).to_be_visible(timeout=SLOW_MS)
     job_text = page.get_by_text(re.compile(r"^job \d+: "))
-    expect(job_text).to_contain_text("update 0/50", timeout=SLOW_MS)
+    # Whichever update shows first: two may land between the same two frames.
+    expect(job_text).to_contain_text(re.compile(r"update \d+/50"), timeout=SLOW_MS)
     job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
     page.get_by_role("button", name="Cancel").click()
     expect(job_text).to_contain_text("cancelled", timeout=SLOW_MS)
