@@ -139,6 +139,19 @@ def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
         assert paper_runs[start].history[0].evaluation.m < 6
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_backward_start_learns_to_walk_with_other_seeds(pool: EpisodePool, seed: int) -> None:
+    """From [1.23, -0.2] every nearby gait steps backwards and falls in step 0. With eq. (12)
+    as printed, seeds 1 and 2 never found a stable step in 20 updates (README); leaving out
+    the steps that carry no information (``pi2.informative_steps``), they must."""
+    learner = Learner(LearnSpec(k0=1.23, t0=-0.2, seed=seed))
+    while not learner.done:
+        record = learner.tell(pool.walk(learner.next_batch()))
+        if record.evaluation.m == 6:
+            break
+    assert record.evaluation.m == 6, (seed, record.theta, record.evaluation.fall)
+
+
 def test_pool_recovers_after_a_worker_dies() -> None:
     import os
     import signal

@@ -13,6 +13,7 @@ from exogait.models.pi2 import (
     PI2,
     PI2Config,
     default_kt_config,
+    informative_steps,
     minimize,
     path_costs,
     probabilities,
@@ -127,16 +128,34 @@ def test_equal_costs_give_uniform_weights_and_no_nan() -> None:
     samples = opt.ask()
     update = opt.tell(np.full((cfg.n_rollouts, cfg.n_steps), 7.25))
     np.testing.assert_array_equal(update.P, np.full(update.P.shape, 1.0 / cfg.n_rollouts))
-    assert np.all(np.isfinite(update.dtheta)) and np.all(np.isfinite(update.theta_new))
-    np.testing.assert_allclose(update.dtheta, (samples - update.theta).mean(axis=0), atol=1e-15)
-    # Only step 0 differs between rollouts: the later columns carry no information.
+    # No information, no move (not the mean of the noise: a random walk).
+    assert np.any(samples != update.theta)
+    np.testing.assert_array_equal(update.dtheta, 0.0)
+    np.testing.assert_array_equal(update.theta_new, update.theta)
+    # Only step 0 differs between rollouts (all fell in it, some worse): the later columns
+    # carry no information, so eq. (12) is that step's eq. (11) alone.
     costs = np.full((cfg.n_rollouts, cfg.n_steps), 1.0)
     costs[:, 0] = np.arange(cfg.n_rollouts)
-    opt.ask()
+    samples = opt.ask()
     update = opt.tell(costs)
     np.testing.assert_array_equal(update.P[:, 1:], 1.0 / cfg.n_rollouts)
     assert update.P[0, 0] > update.P[-1, 0]
     np.testing.assert_allclose(update.P.sum(axis=0), 1.0)
+    np.testing.assert_allclose(update.dtheta, update.P[:, 0] @ (samples - update.theta))
+
+
+def test_uninformative_steps_are_left_out_of_eq12() -> None:
+    S = np.array([[3.0, 1.0, 2.0], [4.0, 1.0, np.nextafter(2.0, 3.0)]])
+    np.testing.assert_array_equal(informative_steps(S), [True, False, False])
+    # Steps 0 and 2 informative, step 1 not: eq. (12)'s weights 3 and 1 (N = 4) renormalised.
+    cfg = PI2Config(n_rollouts=2, n_steps=4, lam=1.0, sigma=(0.1,), low=(-1.0,), high=(1.0,))
+    opt = PI2(cfg, (0.0,))
+    delta = opt.ask()[:, 0]
+    # S = [[2, 2, 1, 1], [3, 2, 2, 1]]
+    update = opt.tell(np.array([[0.0, 1.0, 0.0, 1.0], [1.0, 0.0, 1.0, 1.0]]))
+    np.testing.assert_array_equal(informative_steps(update.S), [True, False, True, False])
+    dtheta_i = update.P.T @ delta
+    np.testing.assert_allclose(update.dtheta, [(3 * dtheta_i[0] + 1 * dtheta_i[2]) / 4])
 
 
 @pytest.mark.filterwarnings("error")  # a 0/0 on the way counts as a NaN

@@ -9,7 +9,10 @@ theta gets an evaluation batch of its own.
 Stopping (documented rule): the job stops when its evaluation episode is stable for all N
 steps and the evaluation cost changed by less than ``convergence_tol`` (relative) at each of the
 last ``convergence_window`` updates, or when ``n_updates`` updates are done. The result is the
-last evaluated theta.
+last evaluated theta. The tolerance is 0.5 %, not 1 %: near the learned gait the cost changes
+by only about 0.1 per metre of step length, so a theta still moving 7 mm an update passes a
+1 % test: of 24 Table 2 jobs (four starts x seeds 0-5), 9 stopped by it 5-9 % above the best
+cost; at 0.5 % one did (README, "Learning jobs"), at the price of more updates.
 
 The history is a pure function of the spec: the same spec gives the same history bit for bit,
 whatever runs the episodes and however many workers there are, and a learner rebuilt from
@@ -58,7 +61,7 @@ class LearnSpec:
     cost_form: CostForm = "normalised"
     patient: Patient = field(default_factory=Patient)
     seed: int = 0
-    convergence_tol: float = 0.01
+    convergence_tol: float = 0.005
     convergence_window: int = 3
 
     def __post_init__(self) -> None:

@@ -20,8 +20,9 @@ One update (Table 1, eq. (9)-(13)), with K rollouts of N steps each:
 4. Eq. (10): P(k, i) = softmax_k of -(S(k, i) - min_k S) / (lambda (max_k S - min_k S)).
 5. Eq. (11): dtheta_i = sum_k P(k, i) delta_k.
 6. Eq. (12): dtheta = sum_{i=1}^{N-1} (N - i) dtheta_i / sum_{i=1}^{N-1} (N - i), with the
-   paper's 1-indexed i (the last step gets no weight). For N = 1 the sum is empty and we fall
-   back to dtheta_1.
+   paper's 1-indexed i (the last step gets no weight), over the *informative* steps only: a
+   step i whose S(k, i) is the same for every rollout is left out of both sums (below). For
+   N = 1 the sum is empty and we fall back to dtheta_1. With no informative step, dtheta = 0.
 7. Eq. (13): theta <- clip(theta + dtheta, low, high).
 
 Why the min/max normalisation in eq. (10). The printed softmax exp(-S / lambda) depends on the
@@ -33,6 +34,17 @@ every slope and for every patient: the best rollout has exponent 0 and the worst
 It also keeps exp() in [exp(-1/lambda), 1], so it can never overflow. When all rollouts cost
 the same (max == min, e.g. every rollout fell at the same step and is charged alike), there is
 no information, and P is uniform instead of 0/0 = NaN.
+
+Why uninformative steps are left out of eq. (12). A step whose cost-to-go is the same for
+every rollout (typically: every rollout fell at an earlier step, so each later step carries
+the same fall charge) has a uniform P, and its dtheta_i is the plain mean of the K noise
+vectors: a random move that says nothing about the costs. Eq. (12) as printed would add it
+with the step's full weight. When every rollout falls in step 0 of N = 6, steps 1-5 hold
+10 of eq. (12)'s 15 weight units, so two thirds of each update was a random walk and the one
+informative third (which rollout failed least badly) was diluted by the same amount; from
+the Table 2 start [1.23, -0.2], where every nearby gait steps backwards, PI^2 then found a
+stable gait within 20 updates for 2 of seeds 0-5, and with the uninformative steps left out
+for all 6 (README, "Learning jobs"). Where every step is informative, nothing changes.
 
 The weights (N - i). theta is constant over an episode, so every dtheta_i is a
 probability-weighted mean of the same K noise vectors delta_k; only the weights P(k, i)
@@ -287,15 +299,22 @@ def path_costs(costs: np.ndarray, samples: np.ndarray, control_cost: np.ndarray)
     return cost_to_go + control[:, None]
 
 
+def informative_steps(S: np.ndarray) -> np.ndarray:
+    """Steps i (columns of S, (K, N)) whose path costs differ between rollouts, (N,) bool.
+
+    A range at rounding level carries no information about the rollouts; amplifying it to
+    the full [0, 1/lambda] of eq. (10) would turn float noise into a confident choice.
+    """
+    span = S.max(axis=0) - S.min(axis=0)
+    return span > 4.0 * np.finfo(float).eps * np.abs(S).max(axis=0)
+
+
 def probabilities(S: np.ndarray, lam: float) -> np.ndarray:
     """Eq. (10) with min/max normalisation per step i; a column with max == min is uniform."""
     n_rollouts = S.shape[0]
     lo = S.min(axis=0)
     span = S.max(axis=0) - lo
-    # A range at rounding level carries no information about the rollouts; amplifying it to
-    # the full [0, 1/lambda] would turn float noise into a confident choice.
-    scale = np.abs(S).max(axis=0)
-    informative = span > 4.0 * np.finfo(float).eps * scale
+    informative = informative_steps(S)
     safe_span = np.where(informative, span, 1.0)
     logits = -(S - lo) / (lam * safe_span)
     weights = np.exp(logits)  # in [exp(-1/lam), 1]: the best rollout has weight 1, no overflow
@@ -391,7 +410,10 @@ class PI2:
         S = path_costs(c, samples, self._R)
         P = probabilities(S, cfg.lam)
         dtheta_i = P.T @ deltas  # eq. (11), (N, D)
-        dtheta = step_weights(cfg.n_steps) @ dtheta_i  # eq. (12)
+        weights = step_weights(cfg.n_steps) * informative_steps(S)
+        total = weights.sum()
+        # Eq. (12) over the informative steps (module docstring); none: no information, no move.
+        dtheta = (weights / total) @ dtheta_i if total > 0.0 else np.zeros_like(theta)
         # theta + dtheta is a convex combination of the samples, so it is already within the
         # limits up to rounding; the clip of eq. (13) only guards that rounding.
         theta_new = np.clip(theta + dtheta, self._low, self._high)
@@ -521,6 +543,7 @@ __all__: Sequence[str] = (
     "PI2Result",
     "PI2Update",
     "default_kt_config",
+    "informative_steps",
     "minimize",
     "path_costs",
     "probabilities",
