@@ -170,6 +170,8 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     assert saved.status_code == 201, saved.text
     assert saved.json()["version"] == 2 and saved.json()["job_id"] == job_id
     assert saved.json()["k"] == pytest.approx(job["result"]["theta"][0])
+    best = min(job["history"], key=lambda u: u["evaluation"]["cost"])  # the result is the best
+    assert job["result"]["theta"] == best["theta"] and job["result"]["update"] == best["index"]
     old = c["alice"].get(f"{API}/patients/{p['id']}/profiles/1").json()
     assert old == manual | {"is_active": False}
     # a finished job's events replay from the database

@@ -147,6 +147,8 @@ def test_learn_small_job_json_and_csv(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert len(data["history"]) == 2 and data["stop_reason"] in {"update limit", "converged"}
+    best = min(data["history"], key=lambda u: u["evaluation"]["cost"])
+    assert data["theta"] == best["theta"] and data["result_update"] == best["index"]
     lines = csv_path.read_text().strip().splitlines()
     assert lines[0].startswith("update,k,t,cost") and len(lines) == 3
 

@@ -6,7 +6,7 @@ from functools import cache
 
 import pytest
 
-from exogait.models.learning import Learner, LearnSpec, UpdateRecord
+from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 
 # A small job: short episodes, few rollouts and updates, on a gentle slope.
@@ -105,6 +105,21 @@ def test_bad_worker_count() -> None:
         EpisodePool(0)
 
 
+def test_result_is_the_best_evaluated_update_not_the_last() -> None:
+    def record(index: int, cost: float, m: int) -> UpdateRecord:
+        ev = EpisodeSummary(1.0 + index, 0.05, cost, m, None, None, 0.05, None, ())
+        return UpdateRecord(index, (1.0 + index, 0.05), ev, (), None, (0.1, 0.1))
+
+    learner = Learner(SMALL)
+    with pytest.raises(RuntimeError, match="no update"):
+        _ = learner.result
+    # A gait that walks, a cheaper one, an equally cheap later one, and a last one that falls.
+    learner.history = [record(0, 0.07, 2), record(1, 0.065, 2), record(2, 0.065, 2),
+                       record(3, 3.06, 1)]  # fmt: skip
+    assert learner.result.index == 1
+    assert learner.result.theta == (2.0, 0.05)
+
+
 @pytest.fixture(scope="module")
 def paper_runs(pool: EpisodePool) -> dict[tuple[float, float], Learner]:
     """The paper's Table 2 setting: 12 deg, N = 6, K = 5, up to 20 updates, from each start."""
@@ -120,13 +135,13 @@ def test_every_paper_start_learns_a_stable_gait(paper_runs) -> None:
     )
     for start, learner in paper_runs.items():
         assert len(learner.history) <= 21
-        final = learner.history[-1].evaluation
+        final = learner.result.evaluation
         assert final.m == 6, start
         assert final.cost <= 1.05 * best, (start, final.cost, best)
 
 
 def test_learned_step_lengths_agree(paper_runs) -> None:
-    lengths = [learner.history[-1].evaluation.step_length_m for learner in paper_runs.values()]
+    lengths = [learner.result.evaluation.step_length_m for learner in paper_runs.values()]
     assert max(lengths) - min(lengths) <= 0.02, lengths
 
 
@@ -134,7 +149,8 @@ def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
     """Only [2, 0.1] walks all 6 steps at the start; the other three starts fall (README)."""
     first = paper_runs[(2.0, 0.1)].history
     assert first[0].evaluation.m == 6
-    assert first[-1].evaluation.crutch_load_n < first[0].evaluation.crutch_load_n
+    learned = paper_runs[(2.0, 0.1)].result.evaluation
+    assert learned.crutch_load_n < first[0].evaluation.crutch_load_n
     for start in PAPER_STARTS[1:]:
         assert paper_runs[start].history[0].evaluation.m < 6
 

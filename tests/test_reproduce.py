@@ -150,8 +150,11 @@ def test_fig6_history_covers_every_update_and_matches_table2(tables) -> None:
         assert [int(r["update"]) for r in hist] == list(range(int(row["updates_run"]) + 1))
         assert int(row["updates_run"]) <= rp.QUICK.n_updates
         assert (float(hist[0]["k"]), float(hist[0]["t"])) == (float(row["k0"]), float(row["t0"]))
-        assert float(hist[-1]["k"]) == float(row["final_k"])
-        assert float(hist[-1]["cost"]) == float(row["final_cost"])
+        # The learned gait is the best evaluated one (the first of equal costs), not the last.
+        best = min(hist, key=lambda r: float(r["cost"]))
+        learned = (float(row["learned_k"]), float(row["learned_t"]))
+        assert (float(best["k"]), float(best["t"])) == learned
+        assert float(best["cost"]) == float(row["learned_cost"])
         converge = rp.updates_to_converge(
             [float(r["cost"]) for r in hist],
             [int(r["stable_steps"]) for r in hist],
@@ -163,10 +166,10 @@ def test_fig6_history_covers_every_update_and_matches_table2(tables) -> None:
 def test_fig7_uses_case_1s_learned_gait_and_table3_reuses_case_1_at_12_deg(tables) -> None:
     case1 = next(r for r in tables["table2"] if r["case"] == "1")
     learned = next(r for r in tables["fig7"] if r["kind"] == "learned")
-    assert float(learned["k"]) == float(case1["final_k"])
-    assert float(learned["t"]) == float(case1["final_t"])
+    assert float(learned["k"]) == float(case1["learned_k"])
+    assert float(learned["t"]) == float(case1["learned_t"])
     at12 = next(r for r in tables["table3"] if float(r["slope_deg"]) == 12.0)
-    assert float(at12["learned_k"]) == float(case1["final_k"])
+    assert float(at12["learned_k"]) == float(case1["learned_k"])
     assert int(at12["n_steps"]) == rp.QUICK.compare_steps == int(learned["n_steps"])
 
 
@@ -193,13 +196,13 @@ def claim(tables, name: str) -> rp.Verdict:
 def test_claim_1_convergence_follows_final_stability(tables) -> None:
     t = copy.deepcopy(tables)
     for r in t["table2"]:
-        r["final_stable_steps"] = r["n_steps"]
+        r["learned_stable_steps"] = r["n_steps"]
         r["updates_to_converge"] = "3"
     assert claim(t, "1").verdict == "holds"
-    t["table2"][2]["final_stable_steps"] = "0"
+    t["table2"][2]["learned_stable_steps"] = "0"
     v = claim(t, "1")
     assert v.verdict == "differs" and "case 3" in v.reason
-    t["table2"][2]["final_stable_steps"] = t["table2"][2]["n_steps"]
+    t["table2"][2]["learned_stable_steps"] = t["table2"][2]["n_steps"]
     t["table2"][0]["updates_to_converge"] = "21"
     assert claim(t, "1").verdict == "differs"
 
@@ -209,9 +212,9 @@ def test_claim_1b_load_falls_only_for_starts_that_walk(tables) -> None:
     for r in t["table2"]:
         r["first_stable_steps"] = r["n_steps"]
         r["first_crutch_load_n"] = "660"
-        r["final_crutch_load_n"] = "360"
+        r["learned_crutch_load_n"] = "360"
     assert claim(t, "1b").verdict == "holds"
-    t["table2"][1]["final_crutch_load_n"] = "700"
+    t["table2"][1]["learned_crutch_load_n"] = "700"
     assert claim(t, "1b").verdict == "differs"
     for r in t["table2"]:
         r["first_stable_steps"] = "0"
@@ -265,13 +268,13 @@ def test_claim_3_load_rises_with_slope(tables) -> None:
 def test_claim_4_step_length_against_the_papers(tables) -> None:
     t = copy.deepcopy(tables)
     for r in t["table2"]:
-        r["final_stable_steps"] = r["n_steps"]
-        r["final_g_m"] = "0.15"
+        r["learned_stable_steps"] = r["n_steps"]
+        r["learned_g_m"] = "0.15"
     assert claim(t, "4").verdict == "holds"
-    t["table2"][3]["final_g_m"] = "0.06"
+    t["table2"][3]["learned_g_m"] = "0.06"
     v = claim(t, "4")
     assert v.verdict == "differs" and "1 of 4" in v.reason
-    t["table2"][3]["final_stable_steps"] = "0"  # a gait that falls is not an optimum
+    t["table2"][3]["learned_stable_steps"] = "0"  # a gait that falls is not an optimum
     assert claim(t, "4").verdict == "holds"
 
 

@@ -318,6 +318,7 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     assert [p["job_id"] for p in profiles] == [job_id]
     k, t = job["result"]["theta"]
     assert profiles[0]["k"] == pytest.approx(k) and profiles[0]["t"] == pytest.approx(t)
+    assert [k, t] == list(best)  # what "Save as profile" stores is the gait just played
     page.context.close()
 
 

@@ -8,11 +8,17 @@ theta gets an evaluation batch of its own.
 
 Stopping (documented rule): the job stops when its evaluation episode is stable for all N
 steps and the evaluation cost changed by less than ``convergence_tol`` (relative) at each of the
-last ``convergence_window`` updates, or when ``n_updates`` updates are done. The result is the
-last evaluated theta. The tolerance is 0.5 %, not 1 %: near the learned gait the cost changes
-by only about 0.1 per metre of step length, so a theta still moving 7 mm an update passes a
-1 % test: of 24 Table 2 jobs (four starts x seeds 0-5), 9 stopped by it 5-9 % above the best
-cost; at 0.5 % one did (README, "Learning jobs"), at the price of more updates.
+last ``convergence_window`` updates, or when ``n_updates`` updates are done. The tolerance is
+0.5 %, not 1 %: near the learned gait the cost changes by only about 0.1 per metre of step
+length, so a theta still moving 7 mm an update passed a 1 % test, and jobs stopped 5-9 % above
+the best cost that other seeds reached (README, "Learning jobs", measured over 24 jobs).
+
+The result (``Learner.result``) is the best evaluated theta, not the last: the update whose
+noise-free evaluation episode cost least (the earliest of equals). The simulation is
+deterministic, so that cost is exact, and every gait that falls costs more than every gait
+that walks all N steps. The learned gaits sit just above the shortest step that stays stable,
+where the cost is lowest, and PI^2's last mean can land just past it (in one of those 24 jobs,
+on a gait walking 3 of 6 steps one update after a cheaper one walked 6 of 6).
 
 The history is a pure function of the spec: the same spec gives the same history bit for bit,
 whatever runs the episodes and however many workers there are, and a learner rebuilt from
@@ -242,6 +248,13 @@ class Learner:
         record = UpdateRecord(index, theta, evaluation, rollouts, theta_next, sigma)
         self.history.append(record)
         return record
+
+    @property
+    def result(self) -> UpdateRecord:
+        """The update whose evaluation cost least so far: the job's result (module docstring)."""
+        if not self.history:
+            raise RuntimeError("no update has been evaluated yet")
+        return min(self.history, key=lambda u: u.evaluation.cost)
 
     def _converged(self, evals: list[EpisodeSummary]) -> bool:
         window = self.spec.convergence_window

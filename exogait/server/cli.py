@@ -351,12 +351,13 @@ def learn(
         payload = {
             "spec": spec.to_dict(),
             "stop_reason": learner.stop_reason,
-            "theta": learner.history[-1].theta,
+            "theta": learner.result.theta,
+            "result_update": learner.result.index,
             "history": [u.to_dict() for u in learner.history],
         }
         typer.echo(json.dumps(payload))
         return
-    last = learner.history[-1]
+    best = learner.result
     typer.echo(f"{'update':>6} {'k':>7} {'t':>7} {'cost':>8} {'m':>3} {'crutch N':>9} {'g m':>6}")
     for r in rows:
         load = "-" if r[5] is None else f"{r[5]:.1f}"
@@ -364,8 +365,8 @@ def learn(
         typer.echo(f"{r[0]:>6} {r[1]:>7.3f} {r[2]:>7.3f} {r[3]:>8.4f} {r[4]:>3} {load:>9} {g:>6}")
     typer.echo(
         f"stopped: {learner.stop_reason} after {len(learner.history) - 1} updates; "
-        f"learned [k, t] = [{last.theta[0]:.3f}, {last.theta[1]:.3f}], "
-        f"m = {last.evaluation.m}/{steps}, cost {last.evaluation.cost:.4f}"
+        f"learned [k, t] = [{best.theta[0]:.3f}, {best.theta[1]:.3f}] (update {best.index}, "
+        f"the best evaluated), m = {best.evaluation.m}/{steps}, cost {best.evaluation.cost:.4f}"
     )
 
 

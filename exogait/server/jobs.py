@@ -223,11 +223,12 @@ class JobQueue:
                     job.cancel()
             self.store.started(job_id)
             learner = job.run()
-            last = learner.history[-1]
+            best = learner.result
             result = {
                 "stop_reason": learner.stop_reason,
-                "theta": list(last.theta),
-                "evaluation": last.to_dict()["evaluation"],
+                "theta": list(best.theta),
+                "update": best.index,
+                "evaluation": best.to_dict()["evaluation"],
                 "updates": len(learner.history) - 1,
             }
             self.store.finished(job_id, "succeeded", result, None)

@@ -396,21 +396,22 @@ def reproduce(
                      spec.n_steps, ev.crutch_load_n, ev.pitch_variance_deg2, ev.step_length_m,
                      ev.fall or ""]
                 )  # fmt: skip
-            first, last = hist[0].evaluation, hist[-1].evaluation
+            first, best = hist[0].evaluation, learner.result
             converge = updates_to_converge(
                 [u.evaluation.cost for u in hist], [u.evaluation.m for u in hist], spec.n_steps
             )
             table2_rows.append(
                 [i + 1, spec.k0, spec.t0, spec.slope_deg, spec.n_steps, spec.n_updates, first.m,
-                 first.crutch_load_n, hist[-1].theta[0], hist[-1].theta[1], last.step_length_m,
-                 last.m, last.cost, last.crutch_load_n, last.pitch_variance_deg2,
+                 first.crutch_load_n, best.theta[0], best.theta[1],
+                 best.evaluation.step_length_m, best.evaluation.m, best.evaluation.cost,
+                 best.evaluation.crutch_load_n, best.evaluation.pitch_variance_deg2,
                  hist[-1].index, converge, learner.stop_reason]
             )  # fmt: skip
         _write_csv(out_dir / CSV_FILES["fig6"], FIG6_COLUMNS, fig6_rows)
         _write_csv(out_dir / CSV_FILES["table2"], TABLE2_COLUMNS, table2_rows)
 
         n = settings.compare_steps
-        learned = learners[case_names[0]].history[-1].theta
+        learned = learners[case_names[0]].result.theta
         say(f"Fig. 7: learned {_theta(*learned)} (case 1) against fixed steps, {n} steps ...")
         fig7_specs = [("learned (case 1)", "learned", _episode(patient, 12.0, n, *learned))]
         fig7_specs += [
@@ -434,7 +435,7 @@ def reproduce(
         say(f"Table 3: the learned gait of each slope and the paper's [1.53, 0.13], {n} steps ...")
         t3_specs = []
         for slope in SLOPES_DEG:
-            theta = learners[slope_specs[slope]].history[-1].theta
+            theta = learners[slope_specs[slope]].result.theta
             t3_specs += [
                 _episode(patient, slope, n, *theta),
                 _episode(patient, slope, n),
@@ -444,7 +445,7 @@ def reproduce(
         for j, slope in enumerate(SLOPES_DEG):
             learner = learners[slope_specs[slope]]
             res, ref = t3_results[2 * j], t3_results[2 * j + 1]
-            theta = learner.history[-1].theta
+            theta = learner.result.theta
             t3_rows.append(
                 [slope, learner.spec.k0, learner.spec.t0, learner.spec.n_steps,
                  learner.history[-1].index, learner.stop_reason, theta[0], theta[1], n, res.m,
@@ -507,9 +508,9 @@ FIG6_COLUMNS = (
 )  # fmt: skip
 TABLE2_COLUMNS = (
     "case", "k0", "t0", "slope_deg", "n_steps", "max_updates", "first_stable_steps",
-    "first_crutch_load_n", "final_k", "final_t", "final_g_m", "final_stable_steps", "final_cost",
-    "final_crutch_load_n", "final_pitch_variance_deg2", "updates_run", "updates_to_converge",
-    "stop_reason",
+    "first_crutch_load_n", "learned_k", "learned_t", "learned_g_m", "learned_stable_steps",
+    "learned_cost", "learned_crutch_load_n", "learned_pitch_variance_deg2", "updates_run",
+    "updates_to_converge", "stop_reason",
 )  # fmt: skip
 FIG7_COLUMNS = (
     "label", "kind", "k", "t", "fixed_step_m", "slope_deg", "n_steps", "stable_steps",
@@ -549,13 +550,13 @@ def _claim_convergence(tables: Tables) -> Verdict:
     rows = tables["table2"]
     parts, bad = [], []
     for r in rows:
-        ok = _stable(r, "final_stable_steps")
+        ok = _stable(r, "learned_stable_steps")
         ok = ok and _int(r, "updates_to_converge") <= PAPER_MAX_UPDATES
         parts.append(
-            f"case {r['case']}: {r['final_stable_steps']}/{r['n_steps']}, "
+            f"case {r['case']}: {r['learned_stable_steps']}/{r['n_steps']}, "
             + (
                 f"converged at update {r['updates_to_converge']}"
-                if _stable(r, "final_stable_steps")
+                if _stable(r, "learned_stable_steps")
                 else f"not converged at update {r['updates_run']}"
             )
         )
@@ -564,7 +565,7 @@ def _claim_convergence(tables: Tables) -> Verdict:
     reason = "every start ends stable N of N within 20 updates"
     if bad:
         reason = "; ".join(
-            f"case {r['case']} ends {r['final_stable_steps']}/{r['n_steps']} "
+            f"case {r['case']} ends {r['learned_stable_steps']}/{r['n_steps']} "
             f"({r['stop_reason']} after {r['updates_run']} of at most {r['max_updates']} updates)"
             for r in bad
         )
@@ -572,7 +573,7 @@ def _claim_convergence(tables: Tables) -> Verdict:
             reason += "; this run allowed fewer updates than the paper's 20"
     return Verdict(
         "1",
-        "Learning converges from every Table 2 start (final gait stable N of N, <= 20 updates)",
+        "Learning converges from every Table 2 start (learned gait stable N of N, <= 20 updates)",
         "all four converge within 20 updates, to [1.53, 0.13]",
         "; ".join(parts),
         "differs" if bad or not rows else "holds",
@@ -586,15 +587,15 @@ def _claim_load_falls(tables: Tables) -> Verdict:
     parts = []
     for r in rows:
         first = _fmt(_num(r, "first_crutch_load_n"), 0, " N")
-        final = _fmt(_num(r, "final_crutch_load_n"), 0, " N")
+        final = _fmt(_num(r, "learned_crutch_load_n"), 0, " N")
         parts.append(
             f"case {r['case']}: {first} ({r['first_stable_steps']}/{r['n_steps']}) -> {final}"
         )
     rising = [
         r
         for r in walking
-        if _num(r, "final_crutch_load_n") is None
-        or _num(r, "final_crutch_load_n") >= _num(r, "first_crutch_load_n")
+        if _num(r, "learned_crutch_load_n") is None
+        or _num(r, "learned_crutch_load_n") >= _num(r, "first_crutch_load_n")
     ]
     if not walking:
         verdict, reason = "differs", "no start walks N of N at first, so no load can fall"
@@ -602,7 +603,7 @@ def _claim_load_falls(tables: Tables) -> Verdict:
         verdict = "differs"
         reason = "load does not fall for case " + ", ".join(r["case"] for r in rising)
     else:
-        drops = [_num(r, "first_crutch_load_n") - _num(r, "final_crutch_load_n") for r in walking]
+        drops = [_num(r, "first_crutch_load_n") - _num(r, "learned_crutch_load_n") for r in walking]
         span = f"{min(drops):.0f}" if len(drops) == 1 else f"{min(drops):.0f}-{max(drops):.0f}"
         verdict = "holds"
         reason = (
@@ -617,7 +618,7 @@ def _claim_load_falls(tables: Tables) -> Verdict:
         )
     return Verdict(
         "1b",
-        "Learning lowers the crutch load of stable walking (first -> final evaluation)",
+        "Learning lowers the crutch load of stable walking (first evaluation -> learned gait)",
         f"{PAPER_LOAD_START_N:.0f} N -> {PAPER_LOAD_END_N:.0f} N",
         "; ".join(parts),
         verdict,
@@ -757,15 +758,15 @@ def _claim_step_length(tables: Tables) -> Verdict:
     rows = tables["table2"]
     statement = f"The learned optimum is a step of about {PAPER_STEP_M} m"
     paper = f"[1.53, 0.13]: g = {PAPER_STEP_M} m at Z_com of about 90 cm"
-    stable = [r for r in rows if _stable(r, "final_stable_steps")]
+    stable = [r for r in rows if _stable(r, "learned_stable_steps")]
     ours = "; ".join(
-        f"case {r['case']}: {_fmt(_num(r, 'final_g_m'), 3, ' m')}"
+        f"case {r['case']}: {_fmt(_num(r, 'learned_g_m'), 3, ' m')}"
         + ("" if r in stable else " (not stable)")
         for r in rows
     )
     if not stable:
         return Verdict("4", statement, paper, ours, "differs", "no start ends stable N of N")
-    steps = [_num(r, "final_g_m") for r in stable]
+    steps = [_num(r, "learned_g_m") for r in stable]
     off = [g for g in steps if abs(g - PAPER_STEP_M) > STEP_TOLERANCE_M]
     if not off:
         return Verdict(
@@ -839,6 +840,11 @@ def _cases(tables: Tables) -> dict[str, list[dict[str, str]]]:
     for r in tables["fig6"]:
         cases.setdefault(r["case"], []).append(r)
     return cases
+
+
+def _learned_row(rows: list[dict[str, str]]) -> dict[str, str]:
+    """A case's learned gait in its Fig. 6 history: the best evaluated (``Learner.result``)."""
+    return min(rows, key=lambda r: float(r["cost"]))
 
 
 def _case_label(rows: list[dict[str, str]]) -> str:
@@ -985,7 +991,8 @@ def plot_landscape(tables: Tables, path: Path) -> Path:
         colour = f"C{n}"
         ax.plot(k, t, "-o", color=colour, ms=3, lw=1.2, label=_case_label(case))
         ax.plot(k[0], t[0], "s", color=colour, ms=8, mec="k")
-        ax.plot(k[-1], t[-1], "*", color=colour, ms=14, mec="k")
+        learned = _learned_row(case)
+        ax.plot(_num(learned, "k"), _num(learned, "t"), "*", color=colour, ms=14, mec="k")
     ax.plot(*PAPER_THETA, "P", color="w", mec="k", ms=11, label="paper's optimum [1.53, 0.13]")
     ax.set_xlim(min(ke[0], min(all_k) - 0.05), max(ke[-1], max(all_k) + 0.05))
     ax.set_ylim(min(te[0], min(all_t) - 0.02), max(te[-1], max(all_t) + 0.02))
@@ -1092,17 +1099,17 @@ def render_report(
     rows = []
     for r in tables["table2"]:
         first = _fmt(_num(r, "first_crutch_load_n"), 0, " N")
-        final = _fmt(_num(r, "final_crutch_load_n"), 0, " N")
+        final = _fmt(_num(r, "learned_crutch_load_n"), 0, " N")
         rows.append(
             [
                 f"{r['case']}: {_theta(_num(r, 'k0'), _num(r, 't0'))}",
                 f"{r['first_stable_steps']}/{r['n_steps']}",
-                _theta(_num(r, "final_k"), _num(r, "final_t")),
+                _theta(_num(r, "learned_k"), _num(r, "learned_t")),
                 "[1.53, 0.13]",
-                _fmt(_num(r, "final_g_m"), 3),
+                _fmt(_num(r, "learned_g_m"), 3),
                 f"{PAPER_STEP_M}",
-                f"{r['final_stable_steps']}/{r['n_steps']}",
-                _fmt(_num(r, "final_cost"), 4),
+                f"{r['learned_stable_steps']}/{r['n_steps']}",
+                _fmt(_num(r, "learned_cost"), 4),
                 f"{r['updates_to_converge']} ({r['stop_reason']} at {r['updates_run']})",
                 "<= 20",
                 f"{first} -> {final}",
@@ -1110,13 +1117,15 @@ def render_report(
             ]
         )
     lines += _table(
-        ["start [k, t]", "start m", "final [k, t]", "paper", "final g (m)", "paper",
-         "final m", "final cost", "updates to converge (stop)", "paper",
-         "crutch load first -> final", "paper"],
+        ["start [k, t]", "start m", "learned [k, t]", "paper", "learned g (m)", "paper",
+         "learned m", "learned cost", "updates to converge (stop)", "paper",
+         "crutch load first -> learned", "paper"],
         rows,
     )  # fmt: skip
     lines += [
         "",
+        "Learned: the job's result, its best evaluated gait (the update whose noise-free "
+        "evaluation cost least). "
         f"Updates to converge: the first update from which every evaluation episode is stable "
         f"for all N steps with a cost within {CONVERGE_BAND:.0%} of the final one (the stop "
         "index if the final one is not stable). The paper gives one pair of crutch loads for "
@@ -1255,12 +1264,12 @@ def _landscape_summary(tables: Tables) -> list[str]:
     ]  # fmt: skip
     paths = []
     for case in _cases(tables).values():
-        last = case[-1]
+        learned = _learned_row(case)
         paths.append(
-            f"{_case_label(case)} -> {_theta(_num(last, 'k'), _num(last, 't'))} "
-            f"(step {_fmt(_num(last, 'step_length_m'), 3, ' m')})"
+            f"{_case_label(case)} -> {_theta(_num(learned, 'k'), _num(learned, 't'))} "
+            f"(step {_fmt(_num(learned, 'step_length_m'), 3, ' m')})"
         )
-    table.append(["learning paths (stars)", "; ".join(paths)])
+    table.append(["learned gaits (stars)", "; ".join(paths)])
     out += _table(["", "ours (the paper has no landscape)"], table)
     out += [
         "",

@@ -419,6 +419,13 @@ class LiveSession:
             if status == "succeeded":
                 self.progress.value = 100.0
             detail = f" ({event['error']})" if event.get("error") else ""
+            result = event.get("result")
+            if result:  # the job's best evaluated gait, what "Save as profile" stores
+                k, t = result["theta"]
+                detail = (
+                    f", learned [k, t] = [{k:.3f}, {t:.3f}] (update {result['update']}, "
+                    f"cost {result['evaluation']['cost']:.4f})"
+                )
             self.job_text.content = f"job {job_id}: {status}{detail}"
 
     def best_theta(self) -> tuple[float, float] | None:
