@@ -305,6 +305,8 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     assert job["spec"]["n_updates"] == 3
 
     best = min(job["history"], key=lambda r: r["evaluation"]["cost"])["theta"]
+    # The job line names the learned gait: the job's result, its best evaluated [k, t].
+    expect(job_text).to_contain_text(f"learned [k, t] = [{best[0]:.3f}, {best[1]:.3f}]")
     page.get_by_role("button", name="Play best gait so far").click()
     k_thumb = slider_thumb(page, "k")
     expect(k_thumb).not_to_have_attribute("aria-valuenow", "1.53", timeout=SLOW_MS)
