@@ -64,8 +64,8 @@ def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
 def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
     """Wall time of a whole learning job, and its parallel efficiency.
 
-    The ideal time is the mean one-episode time (measured serially in this run, on the same
-    kinds of episodes) x the job's episode count / workers; efficiency = ideal / actual.
+    The ideal time is the job's own episodes walked again serially in this run, divided by the
+    workers; efficiency = ideal / actual.
     """
     with EpisodePool(workers) as pool:
         pool.warm_up(spec.episode(spec.k0, spec.t0))
@@ -74,9 +74,12 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
         learner = job.run()
         wall = time.perf_counter() - start
         episodes = sum(1 + len(u.rollouts) for u in learner.history)
-        # Serial baseline: re-walk a sample of the job's own episodes in this process.
-        sample = [spec.episode(*u.theta) for u in learner.history]
-        sample += [spec.episode(r.k, r.t) for u in learner.history[:3] for r in u.rollouts]
+        # Serial baseline: re-walk every episode of the job in this process. A sample is
+        # biased either way (measured: the evaluations alone overstate the mean, every
+        # fourth batch understates it by 11%: early batches fall sooner than late ones).
+        sample = [
+            spec.episode(e.k, e.t) for u in learner.history for e in (u.evaluation, *u.rollouts)
+        ]
         start = time.perf_counter()
         for episode in sample:
             run_episode(episode)
