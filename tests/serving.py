@@ -12,7 +12,7 @@ from pathlib import Path
 
 import httpx
 
-from exogait.web.bench import free_port
+from exogait.server.bench import free_port
 
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 

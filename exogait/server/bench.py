@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import time
 from collections.abc import Iterator
 
@@ -18,6 +19,13 @@ from exogait.models.episode import (
 )
 from exogait.models.learning import LearnSpec
 from exogait.server.runner import EpisodePool, LearningJob
+
+
+def free_port() -> int:
+    """A free TCP port on 127.0.0.1 (for the benches' servers and the tests' servers)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
@@ -101,7 +109,6 @@ def bench_api(seconds: float = 10.0, clients: int = 4) -> Iterator[str]:
     Starts ``exogait serve`` as its own process on a fresh SQLite database in a temporary
     directory, on a free port of 127.0.0.1, and talks to it over real HTTP.
     """
-    import socket
     import subprocess
     import sys
     import tempfile
@@ -119,9 +126,7 @@ def bench_api(seconds: float = 10.0, clients: int = 4) -> Iterator[str]:
         db = open_database(db_url)
         _, token = user_store.create_user(db, "bench", "clinician")
         db.close()
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
+        port = free_port()
         proc = subprocess.Popen(
             [exe, "serve", "--port", str(port), "--db", db_url],
             stdout=subprocess.DEVNULL,

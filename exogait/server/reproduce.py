@@ -842,9 +842,9 @@ def _cases(tables: Tables) -> dict[str, list[dict[str, str]]]:
     return cases
 
 
-def _learned_row(rows: list[dict[str, str]]) -> dict[str, str]:
-    """A case's learned gait in its Fig. 6 history: the best evaluated (``Learner.result``)."""
-    return min(rows, key=lambda r: float(r["cost"]))
+def _learned(tables: Tables, case: list[dict[str, str]]) -> dict[str, str]:
+    """The Table 2 row of a case (its Fig. 6 rows): the learned gait, ``Learner.result``."""
+    return next(r for r in tables["table2"] if r["case"] == case[0]["case"])
 
 
 def _case_label(rows: list[dict[str, str]]) -> str:
@@ -991,8 +991,11 @@ def plot_landscape(tables: Tables, path: Path) -> Path:
         colour = f"C{n}"
         ax.plot(k, t, "-o", color=colour, ms=3, lw=1.2, label=_case_label(case))
         ax.plot(k[0], t[0], "s", color=colour, ms=8, mec="k")
-        learned = _learned_row(case)
-        ax.plot(_num(learned, "k"), _num(learned, "t"), "*", color=colour, ms=14, mec="k")
+        learned = _learned(tables, case)
+        ax.plot(
+            _num(learned, "learned_k"), _num(learned, "learned_t"), "*", color=colour, ms=14,
+            mec="k",
+        )  # fmt: skip
     ax.plot(*PAPER_THETA, "P", color="w", mec="k", ms=11, label="paper's optimum [1.53, 0.13]")
     ax.set_xlim(min(ke[0], min(all_k) - 0.05), max(ke[-1], max(all_k) + 0.05))
     ax.set_ylim(min(te[0], min(all_t) - 0.02), max(te[-1], max(all_t) + 0.02))
@@ -1264,10 +1267,11 @@ def _landscape_summary(tables: Tables) -> list[str]:
     ]  # fmt: skip
     paths = []
     for case in _cases(tables).values():
-        learned = _learned_row(case)
+        learned = _learned(tables, case)
         paths.append(
-            f"{_case_label(case)} -> {_theta(_num(learned, 'k'), _num(learned, 't'))} "
-            f"(step {_fmt(_num(learned, 'step_length_m'), 3, ' m')})"
+            f"{_case_label(case)} -> "
+            f"{_theta(_num(learned, 'learned_k'), _num(learned, 'learned_t'))} "
+            f"(step {_fmt(_num(learned, 'learned_g_m'), 3, ' m')})"
         )
     table.append(["learned gaits (stars)", "; ".join(paths)])
     out += _table(["", "ours (the paper has no landscape)"], table)

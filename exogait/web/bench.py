@@ -19,7 +19,6 @@ signed in through ``/live/`` like a clinician. Two figures:
 from __future__ import annotations
 
 import re
-import socket
 import statistics
 import tempfile
 import threading
@@ -27,6 +26,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from exogait.server.bench import free_port
 
 CHROMIUM = "/usr/bin/chromium"
 """Debian's chromium (a browser download does not work here); the browser tests use it too."""
@@ -121,13 +122,6 @@ def _raw_clients(url: str, token: str, n: int, seconds: float) -> list[float]:
     for t in threads:
         t.join()
     return rates
-
-
-def free_port() -> int:
-    """A free TCP port on 127.0.0.1 (for the bench's server and the tests' servers)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class _Server:
