@@ -174,3 +174,28 @@ def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
             LandscapeSpec(spec.base, ks=(1.0,))
     finally:
         jobs.close()
+
+
+def test_proxy_answers_503_when_the_live_view_is_unreachable(tmp_path) -> None:
+    """A signed-in page request while viser's server is down is a clear 503, not a 500."""
+    import httpx
+
+    from exogait.sessions import open_database
+    from exogait.sessions import users as user_store
+    from exogait.web.bench import InProcessServer
+    from exogait.web.proxy import COOKIE
+
+    db_url = f"sqlite:///{tmp_path / 'db.sqlite3'}"
+    db = open_database(db_url)
+    _, token = user_store.create_user(db, "ana", "clinician")
+    db.close()
+    server = InProcessServer(db_url)
+    try:
+        with httpx.Client(base_url=server.url, cookies={COOKIE: token}) as client:
+            assert client.get("/live/").status_code == 200
+            server.app.state.exogait.live.server.stop()
+            response = client.get("/live/")
+        assert response.status_code == 503
+        assert response.text == "the live view is not reachable"
+    finally:
+        server.close()

@@ -124,8 +124,8 @@ def _raw_clients(url: str, token: str, n: int, seconds: float) -> list[float]:
     return rates
 
 
-class _Server:
-    """``create_app`` under uvicorn on a thread (stopped by ``close``)."""
+class InProcessServer:
+    """``create_app`` under uvicorn on a thread, on 127.0.0.1 (stopped by ``close``)."""
 
     def __init__(self, db_url: str) -> None:
         import uvicorn
@@ -175,7 +175,7 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
         user, token = user_store.create_user(db, "bench", "clinician")
         patient_store.create_patient(db, user, code="B1", mass_kg=75.0, height_m=1.75)
         db.close()
-        server = _Server(db_url)
+        server = InProcessServer(db_url)
         try:
             with sync_playwright() as p:
                 launched: list[Any] = []

@@ -30,6 +30,8 @@ from exogait.web.live import TICKET_HEADER, LiveView
 COOKIE = "exogait_live"
 COOKIE_MAX_AGE_S = 12 * 3600
 MAX_FORM_BYTES = 4096
+UPSTREAM_TIMEOUT_S = 10.0
+"""Longest wait for viser's server to answer a page request."""
 
 SIGN_IN_PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>exogait live view: sign in</title>
@@ -116,8 +118,12 @@ def live_router() -> APIRouter:
         live = _live(request)
         if live is None:
             return Response("the live view is not running", 503, media_type="text/plain")
-        async with httpx.AsyncClient() as client:
-            upstream = await client.get(f"http://127.0.0.1:{live.port}/{path}")
+        try:
+            async with httpx.AsyncClient(timeout=UPSTREAM_TIMEOUT_S) as client:
+                upstream = await client.get(f"http://127.0.0.1:{live.port}/{path}")
+        except httpx.TransportError:
+            # viser's server is gone or stuck: say so, as for a live view that never started.
+            return Response("the live view is not reachable", 503, media_type="text/plain")
         media_type = upstream.headers.get("content-type", "application/octet-stream")
         content = upstream.content
         if path in ("", "index.html") and upstream.status_code == 200:
