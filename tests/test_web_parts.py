@@ -170,6 +170,16 @@ def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
         # t = -0.3 is a backward step: it does not walk; t = 0.1 does.
         assert not land.completed[0].any() and land.completed[1].all()
         assert cache.get(spec) is land and cache.cached(spec) is land
+        # A computation that fails (its caller gave up) is not cached and leaves nothing held.
+        other = LandscapeSpec(spec.base, ks=(1.0, 1.5), ts=(0.0, 0.1))
+
+        def give_up(done: int, total: int) -> None:
+            raise RuntimeError("the page closed")
+
+        with pytest.raises(RuntimeError, match="page closed"):
+            cache.get(other, give_up)
+        assert cache.cached(other) is None and not cache._busy
+        assert cache.get(other).cost.shape == (2, 2)
         with pytest.raises(ValueError, match="at least 2"):
             LandscapeSpec(spec.base, ks=(1.0,))
     finally:

@@ -120,14 +120,20 @@ class LandscapeCache:
     ) -> Landscape:
         with self._lock:
             busy = self._busy.setdefault(spec, threading.Lock())
-        with busy:
-            found = self.cached(spec)
-            if found is not None:
-                return found
-            landscape = compute(self.jobs, spec, on_progress)
+        try:
+            with busy:
+                found = self.cached(spec)
+                if found is not None:
+                    return found
+                landscape = compute(self.jobs, spec, on_progress)
+                with self._lock:
+                    self._done[spec] = landscape
+                    while len(self._done) > self.size:
+                        self._done.popitem(last=False)
+                return landscape
+        finally:
+            # The last one out drops the lock, also after a failed computation (the next
+            # caller tries afresh) or a cache hit, so locks do not pile up per spec.
             with self._lock:
-                self._done[spec] = landscape
-                while len(self._done) > self.size:
-                    self._done.popitem(last=False)
-                self._busy.pop(spec, None)
-            return landscape
+                if self._busy.get(spec) is busy and not busy.locked():
+                    del self._busy[spec]
