@@ -11,6 +11,7 @@ import httpx
 import pytest
 from serving import EXOGAIT, Server, add_user
 
+from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.server.runner import EpisodePool, LearningJob
@@ -146,6 +147,10 @@ def test_episode(stack) -> None:
     assert r.status_code == 200, r.text
     assert r.json()["m"] == 2 and len(r.json()["steps"]) == 2
     assert c["bob"].post(f"{API}/episodes", json={"patient_id": p["id"]}).status_code == 404
+    # Walked on the server's worker processes, the same episode as walked here, bit for bit.
+    r = c["alice"].post(f"{API}/episodes", json={"k": 1.4, "t": 0.1, "n_steps": 2})
+    here = run_episode(EpisodeSpec(k=1.4, t=0.1, n_steps=2, record=False))
+    assert r.json()["cost"] == here.cost and r.json()["m"] == here.m == 2
 
 
 def test_job_end_to_end_events_and_profile(stack) -> None:

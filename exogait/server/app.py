@@ -4,8 +4,9 @@ Everything but ``/health`` and the live view needs ``Authorization: Bearer <toke
 live view (``/live/``, ``exogait.web.proxy``) signs in with the same token, kept in a cookie.
 A clinician sees only their own patients, profiles, jobs and episodes (another's answer 404);
 an admin sees all.
-Simulation never runs on the event loop: episodes run in a thread pool with a time limit,
-learning jobs in the shared ``JobQueue``. Storage errors map to 404 / 409 / 422; anything
+Simulation never runs on the event loop: episodes and learning jobs run on the shared
+``JobQueue``'s worker processes (episodes with a time limit); a profile's gait cycle in a
+thread. Storage errors map to 404 / 409 / 422; anything
 unexpected is logged and answered 500 with a short message, never a stack trace.
 """
 
@@ -18,6 +19,7 @@ import json
 import logging
 import queue
 from collections.abc import AsyncIterator
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -30,7 +32,7 @@ from starlette.concurrency import run_in_threadpool
 
 from exogait import __version__
 from exogait.models.cost import CostWeights
-from exogait.models.episode import EpisodeSpec, run_episode
+from exogait.models.episode import EpisodeSpec
 from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
 from exogait.models.trajectory import JOINTS, gait_cycle
@@ -322,9 +324,12 @@ def create_app(
             fixed_step_m=profile.gait.get("fixed_step_m"),
             patient=patient.body(),
         )
-        cycle = await asyncio.wait_for(
-            run_in_threadpool(gait_cycle, spec), timeout=EPISODE_TIMEOUT_S
-        )
+        try:
+            cycle = await asyncio.wait_for(
+                run_in_threadpool(gait_cycle, spec), timeout=EPISODE_TIMEOUT_S
+            )
+        except TimeoutError:
+            raise HTTPException(503, "the gait cycle took too long; try again") from None
         if format == "json":
             return JSONResponse(
                 {
@@ -364,11 +369,15 @@ def create_app(
             record=False,
         )
         try:
-            result = await asyncio.wait_for(
-                run_in_threadpool(run_episode, spec), timeout=EPISODE_TIMEOUT_S
+            # On the job runner's worker processes, beside any learning job: an episode is
+            # seconds of CPU that would otherwise hold the API's GIL.
+            [result] = await asyncio.wait_for(
+                run_in_threadpool(st.jobs.walk, [spec]), timeout=EPISODE_TIMEOUT_S
             )
         except TimeoutError:
             raise HTTPException(503, "the episode took too long; try fewer steps") from None
+        except BrokenProcessPool:
+            raise HTTPException(503, "an episode worker stopped; try again") from None
         metrics = result.metrics()
         row = await run_in_threadpool(
             episode_store.create_episode, st.db, user, spec, metrics, patient_id=body.patient_id
