@@ -241,6 +241,22 @@ def test_full_queue_answers_429(db_url: str) -> None:
             assert third.status_code == 429
             assert int(third.headers["Retry-After"]) > 0
             assert c.get(f"{API}/jobs/{second.json()['id']}").json()["status"] == "queued"
+            # More event streams than the API has worker threads (40), all waiting on the
+            # queued job, do not hold the API up: streams wait on the event loop.
+            with httpx.Client(base_url=server.url, timeout=10, headers=c.headers) as s:
+                streams = [
+                    s.send(
+                        s.build_request("GET", f"{API}/jobs/{second.json()['id']}/events"),
+                        stream=True,
+                    )
+                    for _ in range(45)
+                ]
+                try:
+                    assert all(r.status_code == 200 for r in streams)
+                    assert c.get(f"{API}/patients", timeout=10).status_code == 200
+                finally:
+                    for r in streams:
+                        r.close()
             assert c.post(f"{API}/jobs/{first.json()['id']}/cancel").status_code == 200
             assert wait_for(c, first.json()["id"], {"cancelled"}, 120)["status"] == "cancelled"
             c.post(f"{API}/jobs/{second.json()['id']}/cancel")

@@ -17,7 +17,6 @@ import csv
 import io
 import json
 import logging
-import queue
 from collections.abc import AsyncIterator
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import asynccontextmanager
@@ -54,6 +53,8 @@ if TYPE_CHECKING:
 log = logging.getLogger("exogait.api")
 
 EPISODE_TIMEOUT_S = 60.0
+KEEP_ALIVE_S = 15.0
+"""An event stream sends a comment line after this long without an event."""
 RETRY_AFTER_S = 30
 
 
@@ -461,7 +462,7 @@ def create_app(
     async def job_events(job_id: Id, st: StateDep, user: UserDep) -> StreamingResponse:
         """Server-Sent Events: the updates so far and each new one, then an ``end`` event."""
         job = await run_in_threadpool(require_job, st, user, job_id)
-        events = st.jobs.subscribe(job_id)
+        events = st.jobs.subscribe_async(job_id)
 
         def sse(kind: str, data: dict[str, Any]) -> str:
             return f"event: {kind}\ndata: {json.dumps(data)}\n\n"
@@ -476,9 +477,11 @@ def create_app(
                 yield sse("end", {"type": "end", "status": job.status, "result": job.result})
                 return
             while True:
+                # Waits on the event loop, not in a worker thread: a thread per open stream
+                # would soon take every thread the API's requests need.
                 try:
-                    event = await run_in_threadpool(events.get, True, 15.0)
-                except queue.Empty:
+                    event = await asyncio.wait_for(events.get(), KEEP_ALIVE_S)
+                except TimeoutError:
                     yield ": keep-alive\n\n"
                     continue
                 if event is None:

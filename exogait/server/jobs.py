@@ -4,11 +4,15 @@
 goes to that job's episodes). Jobs wait in a bounded queue: ``submit`` raises ``QueueFull``
 when it is full, and nothing already queued is dropped. Each update is handed to a
 ``JobStore`` (the database) before subscribers see it, so an event that was streamed is also
-saved. Subscribers get a thread-safe ``queue.Queue`` of events, ending with ``None``.
+saved. Subscribers get the events, ending with ``None``: in a thread-safe ``queue.Queue``
+(``subscribe``) or, for a coroutine, in an ``asyncio.Queue`` (``subscribe_async``), which holds
+no thread while it waits.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import logging
 import queue
 import threading
@@ -59,6 +63,22 @@ class JobStore(Protocol):
     ) -> None: ...
 
 
+class _Subscriber(Protocol):
+    def put(self, event: dict[str, Any] | None) -> None: ...
+
+
+class _LoopQueue:
+    """Hands events from the job's thread to an ``asyncio.Queue`` on ``loop``."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self.loop = loop
+        self.queue: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue()
+
+    def put(self, event: dict[str, Any] | None) -> None:
+        with contextlib.suppress(RuntimeError):  # the loop is closed: nobody is listening
+            self.loop.call_soon_threadsafe(self.queue.put_nowait, event)
+
+
 @dataclass
 class _Entry:
     job_id: int
@@ -66,7 +86,7 @@ class _Entry:
     checkpoint: dict[str, Any] | None
     job: LearningJob | None = None
     cancelled: bool = False
-    subscribers: list[queue.Queue[dict[str, Any] | None]] = field(default_factory=list)
+    subscribers: list[_Subscriber] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -142,16 +162,25 @@ class JobQueue:
             return job_id in self._entries
 
     def subscribe(self, job_id: int) -> queue.Queue[dict[str, Any] | None] | None:
-        """Events of a queued or running job (those so far first), then ``None``."""
+        """Events of a queued or running job (those so far first), then ``None``; None if
+        this queue does not hold the job (finished, or never here)."""
+        q: queue.Queue[dict[str, Any] | None] = queue.Queue()
+        return q if self._add_subscriber(job_id, q) else None
+
+    def subscribe_async(self, job_id: int) -> asyncio.Queue[dict[str, Any] | None] | None:
+        """As ``subscribe``, into an ``asyncio.Queue`` of the running event loop."""
+        q = _LoopQueue(asyncio.get_running_loop())
+        return q.queue if self._add_subscriber(job_id, q) else None
+
+    def _add_subscriber(self, job_id: int, subscriber: _Subscriber) -> bool:
         with self._lock:
             entry = self._entries.get(job_id)
             if entry is None:
-                return None
-            q: queue.Queue[dict[str, Any] | None] = queue.Queue()
+                return False
             for event in entry.events:
-                q.put(event)
-            entry.subscribers.append(q)
-            return q
+                subscriber.put(event)
+            entry.subscribers.append(subscriber)
+            return True
 
     def watch(self, job_id: int, callback: Callable[[dict[str, Any]], None]) -> bool:
         """Call ``callback`` from the worker thread with every later event of a job."""
