@@ -5,9 +5,9 @@ live view (``/live/``, ``exogait.web.proxy``) signs in with the same token, kept
 A clinician sees only their own patients, profiles, jobs and episodes (another's answer 404);
 an admin sees all.
 Simulation never runs on the event loop: episodes and learning jobs run on the shared
-``JobQueue``'s worker processes (episodes with a time limit); a profile's gait cycle in a
-thread. Storage errors map to 404 / 409 / 422; anything
-unexpected is logged and answered 500 with a short message, never a stack trace.
+``JobQueue``'s worker processes (episodes with a time limit), a profile's gait cycle in a
+thread. Storage errors map to 404 / 409 / 422; anything unexpected is logged and answered 500
+with a short message, never a stack trace.
 """
 
 from __future__ import annotations
