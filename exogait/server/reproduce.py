@@ -67,8 +67,8 @@ PAPER_TABLE3 = {6.0: (283.4, 10), 12.0: (325.2, 10), 18.0: (408.7, 9)}
 # --- how the verdicts are decided (documented constants, not fitted to anything) -------------
 
 CONVERGE_BAND = 0.05
-"""Updates to converge: the first update from which every evaluation is stable for all N
-steps with a cost within this fraction of the final cost."""
+"""Updates to converge: the first update whose evaluation is stable for all N steps with a
+cost within this fraction of the learned gait's (the job's best evaluated cost)."""
 STEP_TOLERANCE_M = 0.02
 """Claim 4 holds when the learned steps are within this distance of the paper's 0.147 m."""
 
@@ -201,18 +201,25 @@ def read_tables(out_dir: Path) -> Tables:
 
 
 def updates_to_converge(costs: Sequence[float], stable_steps: Sequence[int], n_steps: int) -> int:
-    """The first update from which every evaluation walks all ``n_steps`` with a cost within
-    ``CONVERGE_BAND`` of the final cost; the last (stop) index if the final one does not."""
+    """The first update whose evaluation walks all ``n_steps`` with a cost within
+    ``CONVERGE_BAND`` of the lowest evaluation cost (the learned gait, ``Learner.result``);
+    the last (stop) index if no evaluation walks all ``n_steps``.
+
+    Measured against the learned gait, not the last evaluation: the result is the best
+    evaluated gait, and a later update that strays (PI^2's mean can land just past the
+    shortest stable step) does not undo having reached it.
+    """
     if not costs or len(costs) != len(stable_steps):
         raise ValueError("costs and stable_steps must be equally long and not empty")
-    final = costs[-1]
-    first = len(costs) - 1
-    for i in range(len(costs) - 1, -1, -1):
-        if stable_steps[i] == n_steps and abs(costs[i] - final) <= CONVERGE_BAND * abs(final):
-            first = i
-        else:
-            break
-    return first
+    walked = [c for c, m in zip(costs, stable_steps, strict=True) if m == n_steps]
+    if not walked:
+        return len(costs) - 1
+    best = min(walked)
+    return next(
+        i
+        for i, (c, m) in enumerate(zip(costs, stable_steps, strict=True))
+        if m == n_steps and c <= best + CONVERGE_BAND * abs(best)
+    )
 
 
 # --- running the experiments -----------------------------------------------------------------
@@ -1129,9 +1136,9 @@ def render_report(
         "",
         "Learned: the job's result, its best evaluated gait (the update whose noise-free "
         "evaluation cost least). "
-        f"Updates to converge: the first update from which every evaluation episode is stable "
-        f"for all N steps with a cost within {CONVERGE_BAND:.0%} of the final one (the stop "
-        "index if the final one is not stable). The paper gives one pair of crutch loads for "
+        f"Updates to converge: the first update whose evaluation episode is stable for all N "
+        f"steps with a cost within {CONVERGE_BAND:.0%} of the learned gait's (the stop index "
+        "if no evaluation is stable). The paper gives one pair of crutch loads for "
         "the learning (660 N -> 360 N), not one per start. Per update: "
         f"`{CSV_FILES['fig6']}`.",
         "",
