@@ -155,12 +155,16 @@ def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
         assert paper_runs[start].history[0].evaluation.m < 6
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_backward_start_learns_to_walk_with_other_seeds(pool: EpisodePool, seed: int) -> None:
-    """From [1.23, -0.2] every nearby gait steps backwards and falls in step 0. With eq. (12)
+@pytest.mark.parametrize(("start", "seed"), [((1.23, -0.2), 1), ((1.23, -0.2), 2), ((1.0, 0.3), 6)])
+def test_falling_starts_learn_to_walk_with_other_seeds(
+    pool: EpisodePool, start: tuple[float, float], seed: int
+) -> None:
+    """From [1.23, -0.2] every nearby gait steps backwards and falls in step 0; with eq. (12)
     as printed, seeds 1 and 2 never found a stable step in 20 updates (README); leaving out
-    the steps that carry no information (``pi2.informative_steps``), they must."""
-    learner = Learner(LearnSpec(k0=1.23, t0=-0.2, seed=seed))
+    the steps that carry no information (``pi2.informative_steps``), they must. From [1, 0.3]
+    seed 6 (a held-out seed) was trapped in a dip of the fall cost while its exploration
+    decayed; exploration now narrows only once a gait of the batch completes a step."""
+    learner = Learner(LearnSpec(k0=start[0], t0=start[1], seed=seed))
     while not learner.done:
         record = learner.tell(pool.walk(learner.next_batch()))
         if record.evaluation.m == 6:

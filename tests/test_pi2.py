@@ -219,6 +219,16 @@ def test_sigma_decays_per_update() -> None:
     np.testing.assert_allclose(opt.sigma, np.array([0.2, 0.1]) * 0.125)
 
 
+def test_sigma_holds_when_the_caller_says_so() -> None:
+    opt = PI2(default_kt_config(sigma=(0.2, 0.1), sigma_decay=0.5), (1.5, 0.1))
+    samples = opt.ask()
+    opt.tell(np.ones((len(samples), 6)) + samples[:, :1], decay=False)
+    np.testing.assert_allclose(opt.sigma, [0.2, 0.1])
+    samples = opt.ask()
+    opt.tell(np.ones((len(samples), 6)) + samples[:, :1])
+    np.testing.assert_allclose(opt.sigma, [0.1, 0.05])
+
+
 # --- determinism and resume -----------------------------------------------------------------
 
 

@@ -20,6 +20,12 @@ that walks all N steps. The learned gaits sit just above the shortest step that 
 where the cost is lowest, and PI^2's last mean can land just past it (in one of those 24 jobs,
 on a gait walking 3 of 6 steps one update after a cheaper one walked 6 of 6).
 
+Exploration (sigma) narrows by ``sigma_decay`` only after an update in which some episode of
+the batch (the evaluation or a rollout) completed a step. While every gait tried falls in
+step 0, the graded fall cost is a poor guide (it is not monotone in the step length: README,
+"Learning jobs"), and a schedule that narrows regardless left a held-out seed from [1, 0.3]
+trapped in a dip of it with too little noise to leave.
+
 The history is a pure function of the spec: the same spec gives the same history bit for bit,
 whatever runs the episodes and however many workers there are, and a learner rebuilt from
 ``state_dict()`` continues exactly as the original would have.
@@ -243,7 +249,9 @@ class Learner:
         elif self.final_update:
             self.stop_reason = "update limit"
         else:
-            self._pi2.tell(np.array([r.step_costs for r in rollouts]))
+            # Exploration narrows only once a gait of the batch completed a step (module doc).
+            walked = any(e.m > 0 for e in (evaluation, *rollouts))
+            self._pi2.tell(np.array([r.step_costs for r in rollouts]), decay=walked)
             theta_next = self.theta
         record = UpdateRecord(index, theta, evaluation, rollouts, theta_next, sigma)
         self.history.append(record)

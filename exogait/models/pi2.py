@@ -99,7 +99,8 @@ DEFAULT_KT_SIGMA_DECAY: float = 0.85
 """Default per-update decay of the exploration for [k, t]: after 20 updates (the paper's
 budget) sigma is 0.85^20 = 4 % of its start, about 0.01 in k and 0.003 in t, which bounds the
 jitter of the final estimate, while the sum of sigma over the updates (6.4 sigma_0, about
-1.6 in k and 0.6 in t) still lets theta travel across the whole Table 2 range."""
+1.6 in k and 0.6 in t) still lets theta travel across the whole Table 2 range. (A learning
+job skips the decay after updates in which no gait completed a step: ``learning.py``.)"""
 
 
 def _as_tuple(name: str, value: ArrayLike) -> tuple[float, ...]:
@@ -389,8 +390,11 @@ class PI2:
             self._pending = _frozen(np.clip(self._theta + noise, self._low, self._high))
         return self._pending.copy()
 
-    def tell(self, costs: ArrayLike) -> PI2Update:
+    def tell(self, costs: ArrayLike, decay: bool = True) -> PI2Update:
         """Apply eq. (9)-(13) to the per-step costs c[k, i] of the samples from :meth:`ask`.
+
+        ``decay``: whether sigma decays after this update (``sigma_decay``); a caller whose
+        rollouts taught it nothing it can use yet may keep exploring as widely.
 
         ``costs`` must be finite with shape (K, N). Infinite costs are rejected rather than
         treated as "infinitely bad": one +inf makes the min/max range infinite and every other
@@ -430,7 +434,8 @@ class PI2:
         )
         self._history.append(update)
         self._theta = theta_new.copy()
-        self._sigma = self._sigma * cfg.sigma_decay
+        if decay:
+            self._sigma = self._sigma * cfg.sigma_decay
         self._pending = None
         return update
 

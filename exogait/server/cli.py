@@ -276,7 +276,11 @@ def learn(
     rollouts: Annotated[int, typer.Option("--rollouts", help="Rollouts K per update.")] = 5,
     updates: Annotated[int, typer.Option("--updates", help="Most updates.")] = 20,
     sigma: Annotated[
-        str, typer.Option("--sigma", help="Exploration SD for k,t (decays 0.85 per update).")
+        str,
+        typer.Option(
+            "--sigma",
+            help="Exploration SD for k,t (decays 0.85 per update once a gait walks a step).",
+        ),
     ] = "0.25,0.09",
     lam: Annotated[float, typer.Option("--lambda", help="PI^2 temperature, eq. (10).")] = 0.1,
     weights: Annotated[
