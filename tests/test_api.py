@@ -14,6 +14,7 @@ from serving import EXOGAIT, Server, add_user
 from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
+from exogait.models.trajectory import gait_cycle
 from exogait.server.runner import EpisodePool, LearningJob
 
 API = "/api/v1"
@@ -131,6 +132,9 @@ def test_profiles_are_versioned_and_trajectory(stack) -> None:
     data = traj.json()
     assert data["rate_hz"] == 100 and data["stable"]
     assert len(data["hip_r"]) == len(data["t"]) > 300
+    # Walked on the server's workers: the cycle walked here, bit for bit.
+    here = gait_cycle(EpisodeSpec(k=1.53, t=0.13, slope_deg=6, patient=Patient(75, 1.75)))
+    assert data["hip_r"] == here.angles["hip_r"].tolist() and data["t"] == here.t.tolist()
     csv = c["alice"].get(f"{API}/profiles/{v1['id']}/trajectory", params={"format": "csv"})
     lines = csv.text.strip().splitlines()
     assert lines[0] == "t_s,hip_r_rad,knee_r_rad,hip_l_rad,knee_l_rad"

@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from exogait.models.episode import EpisodeSpec, heha_for, run_episode
+from exogait.models.episode import EpisodeResult, EpisodeSpec, heha_for, run_episode
 
 JOINTS = ("hip_r", "knee_r", "hip_l", "knee_l")
 
@@ -21,18 +21,28 @@ class GaitCycle:
     stable: bool
 
 
+def cycle_spec(spec: EpisodeSpec) -> EpisodeSpec:
+    """The episode of one gait cycle of ``spec``: its first two steps, every tick recorded."""
+    return replace(spec, n_steps=2, record=True, record_every_ticks=1)
+
+
+def gait_cycle_of(result: EpisodeResult) -> GaitCycle:
+    """The joint angles of a walked ``cycle_spec`` episode at 100 Hz (see ``gait_cycle``)."""
+    spec = result.spec
+    if spec.n_steps != 2 or result.motion is None or spec.record_every_ticks != 1:
+        raise ValueError("gait_cycle_of needs the result of a cycle_spec episode")
+    heha = heha_for(spec.patient, float(spec.slope_deg))
+    motion = result.motion
+    t = motion.t - motion.t[0]
+    angles = {j: motion.qpos[:, heha.qpos_adr[j]].copy() for j in JOINTS}
+    dt = float(np.median(np.diff(t)))
+    return GaitCycle(rate_hz=round(1.0 / dt), t=t, angles=angles, stable=result.m == 2)
+
+
 def gait_cycle(spec: EpisodeSpec) -> GaitCycle:
     """Walk the first two steps of ``spec`` by physics and return their joint angles at 100 Hz.
 
     The angles are those the simulated exoskeleton reached (not its targets), sampled every
     control tick (10 ms). The first two steps swing the right and then the left leg: one cycle.
     """
-    cycle_spec = replace(spec, n_steps=2, record=True, record_every_ticks=1)
-    result = run_episode(cycle_spec)
-    heha = heha_for(spec.patient, float(spec.slope_deg))
-    motion = result.motion
-    assert motion is not None
-    t = motion.t - motion.t[0]
-    angles = {j: motion.qpos[:, heha.qpos_adr[j]].copy() for j in JOINTS}
-    dt = float(np.median(np.diff(t)))
-    return GaitCycle(rate_hz=round(1.0 / dt), t=t, angles=angles, stable=result.m == 2)
+    return gait_cycle_of(run_episode(cycle_spec(spec)))

@@ -4,10 +4,10 @@ Everything but ``/health`` and the live view needs ``Authorization: Bearer <toke
 live view (``/live/``, ``exogait.web.proxy``) signs in with the same token, kept in a cookie.
 A clinician sees only their own patients, profiles, jobs and episodes (another's answer 404);
 an admin sees all.
-Simulation never runs on the event loop: episodes and learning jobs run on the shared
-``JobQueue``'s worker processes (episodes with a time limit), a profile's gait cycle in a
-thread. Storage errors map to 404 / 409 / 422; anything unexpected is logged and answered 500
-with a short message, never a stack trace.
+Simulation never runs on the event loop: episodes (a profile's gait cycle too) and learning
+jobs run on the shared ``JobQueue``'s worker processes, episodes with a time limit. Storage
+errors map to 404 / 409 / 422; anything unexpected is logged and answered 500 with a short
+message, never a stack trace.
 """
 
 from __future__ import annotations
@@ -31,10 +31,10 @@ from starlette.concurrency import run_in_threadpool
 
 from exogait import __version__
 from exogait.models.cost import CostWeights
-from exogait.models.episode import EpisodeSpec
+from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
-from exogait.models.trajectory import JOINTS, gait_cycle
+from exogait.models.trajectory import JOINTS, cycle_spec, gait_cycle_of
 from exogait.server import schemas
 from exogait.server.jobs import JobQueue, QueueFull, launch
 from exogait.server.runner import UpdateEvent
@@ -107,6 +107,20 @@ def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[
     update = UpdateRecord.from_dict(record)
     event = UpdateEvent.of(update, spec, elapsed_s=None, eta_s=None, done=done, stop_reason=None)
     return {"type": "update", **event.to_dict()}
+
+
+async def walk_on_runner(st: State, spec: EpisodeSpec) -> EpisodeResult:
+    """One episode on the job runner's worker processes, beside any learning job (an episode
+    is seconds of CPU that would otherwise hold the API's GIL), within ``EPISODE_TIMEOUT_S``."""
+    try:
+        [result] = await asyncio.wait_for(
+            run_in_threadpool(st.jobs.walk, [spec]), timeout=EPISODE_TIMEOUT_S
+        )
+    except TimeoutError:
+        raise HTTPException(503, "the episode took too long; try fewer steps") from None
+    except BrokenProcessPool:
+        raise HTTPException(503, "an episode worker stopped; try again") from None
+    return result
 
 
 def found(row: Any, what: str, ident: int) -> Any:
@@ -325,12 +339,7 @@ def create_app(
             fixed_step_m=profile.gait.get("fixed_step_m"),
             patient=patient.body(),
         )
-        try:
-            cycle = await asyncio.wait_for(
-                run_in_threadpool(gait_cycle, spec), timeout=EPISODE_TIMEOUT_S
-            )
-        except TimeoutError:
-            raise HTTPException(503, "the gait cycle took too long; try again") from None
+        cycle = gait_cycle_of(await walk_on_runner(st, cycle_spec(spec)))
         if format == "json":
             return JSONResponse(
                 {
@@ -369,16 +378,7 @@ def create_app(
             cost_form=body.cost_form,
             record=False,
         )
-        try:
-            # On the job runner's worker processes, beside any learning job: an episode is
-            # seconds of CPU that would otherwise hold the API's GIL.
-            [result] = await asyncio.wait_for(
-                run_in_threadpool(st.jobs.walk, [spec]), timeout=EPISODE_TIMEOUT_S
-            )
-        except TimeoutError:
-            raise HTTPException(503, "the episode took too long; try fewer steps") from None
-        except BrokenProcessPool:
-            raise HTTPException(503, "an episode worker stopped; try again") from None
+        result = await walk_on_runner(st, spec)
         metrics = result.metrics()
         row = await run_in_threadpool(
             episode_store.create_episode, st.db, user, spec, metrics, patient_id=body.patient_id
