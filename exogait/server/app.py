@@ -45,7 +45,7 @@ from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
 from exogait.sessions.tables import User
-from exogait.web.proxy import live_router
+from exogait.web.proxy import close_upstream, live_router
 
 if TYPE_CHECKING:
     from exogait.web.live import LiveView
@@ -175,6 +175,7 @@ def create_app(
         try:
             yield
         finally:
+            await close_upstream(app)
             app.state.exogait.close()
 
     app = FastAPI(

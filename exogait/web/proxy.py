@@ -70,6 +70,23 @@ async def signed_in(conn: Request | WebSocket) -> User | None:
     return await run_in_threadpool(user_store.authenticate, _state(conn).db, token)
 
 
+def _upstream(request: Request) -> httpx.AsyncClient:
+    """The app's one client for viser's server: a client per request would build its
+    connection pool (and TLS context) again for every page and asset."""
+    state = request.app.state
+    client = getattr(state, "live_http", None)
+    if client is None:
+        client = state.live_http = httpx.AsyncClient(timeout=UPSTREAM_TIMEOUT_S)
+    return client
+
+
+async def close_upstream(app: Any) -> None:
+    """Close the client of ``_upstream`` (at the app's shutdown)."""
+    client = getattr(app.state, "live_http", None)
+    if client is not None:
+        await client.aclose()
+
+
 def _live(conn: Request | WebSocket) -> LiveView | None:
     return getattr(_state(conn), "live", None)
 
@@ -119,8 +136,7 @@ def live_router() -> APIRouter:
         if live is None:
             return Response("the live view is not running", 503, media_type="text/plain")
         try:
-            async with httpx.AsyncClient(timeout=UPSTREAM_TIMEOUT_S) as client:
-                upstream = await client.get(f"http://127.0.0.1:{live.port}/{path}")
+            upstream = await _upstream(request).get(f"http://127.0.0.1:{live.port}/{path}")
         except httpx.TransportError:
             # viser's server is gone or stuck: say so, as for a live view that never started.
             return Response("the live view is not reachable", 503, media_type="text/plain")
