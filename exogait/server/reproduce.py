@@ -68,7 +68,8 @@ PAPER_TABLE3 = {6.0: (283.4, 10), 12.0: (325.2, 10), 18.0: (408.7, 9)}
 
 CONVERGE_BAND = 0.05
 """Updates to converge: the first update whose evaluation is stable for all N steps with a
-cost within this fraction of the learned gait's (the job's best evaluated cost)."""
+cost within this fraction of the lowest cost of an evaluation that walks all N steps (with
+w1 > 0, as here, the learned gait's)."""
 STEP_TOLERANCE_M = 0.02
 """Claim 4 holds when the learned steps are within this distance of the paper's 0.147 m."""
 
@@ -202,8 +203,9 @@ def read_tables(out_dir: Path) -> Tables:
 
 def updates_to_converge(costs: Sequence[float], stable_steps: Sequence[int], n_steps: int) -> int:
     """The first update whose evaluation walks all ``n_steps`` with a cost within
-    ``CONVERGE_BAND`` of the lowest evaluation cost (the learned gait, ``Learner.result``);
-    the last (stop) index if no evaluation walks all ``n_steps``.
+    ``CONVERGE_BAND`` of the lowest cost among the evaluations that do (with w1 > 0 a fall
+    costs more than any walk, so that is the learned gait, ``Learner.result``); the last
+    (stop) index if no evaluation walks all ``n_steps``.
 
     Measured against the learned gait, not the last evaluation: the result is the best
     evaluated gait, and a later update that strays (PI^2's mean can land just past the
