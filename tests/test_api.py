@@ -4,18 +4,25 @@ from __future__ import annotations
 
 import json
 import subprocess
+import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import httpx
 import pytest
-from serving import EXOGAIT, Server, add_user
+from serving import EXOGAIT, Server, add_user, free_port
 
 from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
+from exogait.server.app import DatabaseJobStore
+from exogait.server.jobs import JobQueue
 from exogait.server.runner import EpisodePool, LearningJob
+from exogait.sessions import Database
+from exogait.sessions import jobs as job_store
+from exogait.sessions import users as user_store
 
 API = "/api/v1"
 SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
@@ -81,7 +88,20 @@ def test_health_and_docs_need_no_token(stack) -> None:
     _, c = stack
     assert c["anonymous"].get("/health").json()["status"] == "ok"
     assert c["anonymous"].get("/docs").status_code == 200
-    assert "/api/v1/jobs" in c["anonymous"].get("/openapi.json").json()["paths"]
+    schema = c["anonymous"].get("/openapi.json").json()
+    assert "/api/v1/jobs" in schema["paths"]
+    # The errors as they are answered; the event stream and the CSV as what they are.
+    job = schema["paths"]["/api/v1/jobs/{job_id}"]["get"]["responses"]
+    assert job["422"]["content"]["application/json"]["schema"]["$ref"].endswith(
+        "/ValidationErrorOut"
+    )
+    assert job["401"]["content"]["application/json"]["schema"]["$ref"].endswith("/ErrorOut")
+    events = schema["paths"]["/api/v1/jobs/{job_id}/events"]["get"]["responses"]["200"]
+    assert list(events["content"]) == ["text/event-stream"]
+    trajectory = schema["paths"]["/api/v1/profiles/{profile_id}/trajectory"]["get"]
+    assert set(trajectory["responses"]["200"]["content"]) == {"application/json", "text/csv"}
+    statuses = schema["components"]["schemas"]["JobOut"]["properties"]["status"]["enum"]
+    assert statuses == ["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
 
 
 def test_auth(stack, db_url: str) -> None:
@@ -174,6 +194,10 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     assert events[-1][0] == "end" and events[-1][1]["status"] == "succeeded"
     job = wait_for(c["alice"], job_id, {"succeeded"})
     assert len(job["history"]) == len(updates)
+    listed = c["alice"].get(f"{API}/jobs", params={"status": "succeeded", "patient_id": p["id"]})
+    assert [j["id"] for j in listed.json()] == [job_id]
+    assert c["alice"].get(f"{API}/jobs", params={"status": "running"}).json() == []
+    assert c["alice"].get(f"{API}/jobs", params={"patient_id": p["id"] + 1}).json() == []
     assert c["bob"].get(f"{API}/jobs/{job_id}").status_code == 404
     saved = c["alice"].post(f"{API}/jobs/{job_id}/profile", json={})
     assert saved.status_code == 201, saved.text
@@ -225,6 +249,138 @@ def test_kill_9_mid_job_then_resume(stack) -> None:
     )
     expected = [u.to_dict() for u in LearningJob(learn, EpisodePool(1)).run().history]
     assert job["history"] == json.loads(json.dumps(expected))
+
+
+def children_of(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_a_second_server_on_the_database_leaves_the_first_alone(stack, db_url: str) -> None:
+    """Whether it cannot listen (port taken) or finds the database served, a second
+    ``serve`` exits with a one-line error before touching any job."""
+    server, c = stack
+    p = make_patient(c["alice"])
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 30}
+    job_id = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    wait_for(c["alice"], job_id, {"running"})
+    for port, host, message in (
+        (server.port, "127.0.0.1", "--port: cannot listen"),
+        (free_port(), "no-such-host.invalid", "--host: cannot resolve"),
+        (free_port(), "127.0.0.1", "--db: another exogait server is serving this database"),
+    ):
+        second = subprocess.run(
+            [EXOGAIT, "serve", "--host", host, "--port", str(port), "--db", db_url, "--no-live"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert second.returncode == 2, second.stdout + second.stderr
+        assert message in second.stderr and "Traceback" not in second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1
+    assert c["alice"].get(f"{API}/jobs/{job_id}").json()["status"] == "running"
+    done = len(c["alice"].get(f"{API}/jobs/{job_id}").json()["history"])
+    assert c["alice"].post(f"{API}/jobs/{job_id}/cancel").status_code == 200
+    assert len(wait_for(c["alice"], job_id, {"cancelled"})["history"]) >= done
+    # and the first server's runner still takes new jobs
+    small = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 1}
+    assert wait_for(c["alice"], c["alice"].post(f"{API}/jobs", json=small).json()["id"],
+                    {"succeeded"})  # fmt: skip
+
+
+def test_sigterm_interrupts_jobs_and_ends_event_streams(stack) -> None:
+    """A stopping server does not wait for a job to finish (nor for a client watching it):
+    the running and the queued job become interrupted, resumable, their updates kept."""
+    server, c = stack
+    p = make_patient(c["alice"])
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 40}
+    running = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    queued = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    deadline = time.monotonic() + 120
+    while not c["alice"].get(f"{API}/jobs/{running}").json()["history"]:
+        assert time.monotonic() < deadline
+        time.sleep(0.2)
+    ended: list[list[tuple[str, dict]]] = []
+    watcher = threading.Thread(target=lambda: ended.append(sse_events(c["alice"], running)))
+    watcher.start()
+    time.sleep(1.0)  # the stream is open
+    assert server.proc is not None
+    start = time.monotonic()
+    server.proc.terminate()
+    server.proc.wait(timeout=60)
+    took = time.monotonic() - start
+    watcher.join(timeout=30)
+    assert ended and ended[0][-1][0] == "end" and ended[0][-1][1]["status"] == "interrupted"
+    assert took < 30, f"the server took {took:.0f} s to stop"  # the job has 40 updates
+    server.start()
+    for job_id in (running, queued):
+        job = c["alice"].get(f"{API}/jobs/{job_id}").json()
+        assert job["status"] == "interrupted" and "server stopped" in job["error"]
+    job = c["alice"].get(f"{API}/jobs/{running}").json()
+    assert 1 <= len(job["history"]) < 40
+    assert c["alice"].post(f"{API}/jobs/{queued}/cancel").json()["status"] == "cancelled"
+    assert c["alice"].post(f"{API}/jobs/{running}/resume").status_code == 202
+    assert c["alice"].post(f"{API}/jobs/{running}/cancel").status_code == 200
+
+
+def test_workers_exit_when_the_server_is_killed(stack) -> None:
+    server, c = stack
+    p = make_patient(c["alice"])
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 30}
+    job_id = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    wait_for(c["alice"], job_id, {"running"})
+    assert server.proc is not None
+    deadline = time.monotonic() + 60
+    while len(workers := [w for w in children_of(server.proc.pid) if alive(w)]) < 2:
+        assert time.monotonic() < deadline, "the server started no worker processes"
+        time.sleep(0.2)
+    server.kill()
+    deadline = time.monotonic() + 15
+    while any(alive(w) for w in workers):
+        assert time.monotonic() < deadline, "worker processes outlived the killed server"
+        time.sleep(0.2)
+
+
+def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) -> None:
+    """Someone else ended the job in the database while it ran: recording its updates and
+    then its failure is refused (a Conflict each), and the runner takes the next job."""
+    user, _ = user_store.create_user(db, "dana", "clinician")
+    queue = JobQueue(DatabaseJobStore(db), workers=1)
+    try:
+        spec = LearnSpec(n_steps=1, n_rollouts=2, n_updates=30)
+        first = job_store.create_job(db, user, spec)
+        queue.submit(first.id, spec)
+        deadline = time.monotonic() + 60
+        while job_store.load_job(db, first.id).status != "running":
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        job_store.set_status(db, first.id, "cancelled")
+        second = job_store.create_job(db, user, LearnSpec(n_steps=1, n_rollouts=2, n_updates=1))
+        queue.submit(second.id, LearnSpec(n_steps=1, n_rollouts=2, n_updates=1))
+        deadline = time.monotonic() + 120
+        while job_store.load_job(db, second.id).status != "succeeded":
+            assert time.monotonic() < deadline, "the runner stopped taking jobs"
+            time.sleep(0.1)
+        assert job_store.load_job(db, first.id).status == "cancelled"
+    finally:
+        queue.close()
 
 
 def test_full_queue_answers_429(db_url: str) -> None:
@@ -295,6 +451,14 @@ BAD_REQUESTS = [
     ("get", "/patients/abc", None, "patient_id"),
     ("get", "/patients/100000000000000000000", None, "patient_id"),
     ("get", "/jobs/0", None, "job_id"),
+    ("get", "/jobs?status=paused", None, "status"),
+    # PostgreSQL cannot store a NUL character: refused alike on both databases
+    ("post", "/patients", {"code": "N", "mass_kg": 70, "height_m": 1.7, "notes": "\x00"}, "notes"),
+    ("patch", "/patients/{pid}", {"notes": "a\x00b"}, "notes"),
+    ("patch", "/patients/{pid}", {"code": None}, "code"),  # only a segment length clears
+    ("patch", "/patients/{pid}", {"thigh_length_m": 0.69}, "thigh_length_m"),  # storage layer
+    ("patch", "/patients/{pid}", {}, ""),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [0, 0]}, ""),
 ]
 
 
@@ -305,7 +469,10 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
         url = API + path.format(pid=pid)
         r = c["alice"].request(method, url, json=body)
         assert r.status_code == 422, (path, body, r.status_code, r.text)
-        fields = [e["field"] for e in r.json()["detail"]]
+        errors = r.json()["detail"]
+        assert isinstance(errors, list) and all(set(e) == {"field", "message", "type"}
+                                                for e in errors), (path, errors)  # fmt: skip
+        fields = [e["field"] for e in errors]
         assert any(f.endswith(field_name) for f in fields), (path, fields)
     # malformed JSON is a 422 too, never a 500
     r = c["alice"].post(

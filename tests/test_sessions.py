@@ -40,6 +40,7 @@ from exogait.sessions import (
     users,
 )
 from exogait.sessions import db as dbmod
+from exogait.sessions.lease import ServerLease
 from exogait.sessions.tables import Base
 
 TABLES = {"users", "patients", "profiles", "jobs", "episodes", "audit_log"}
@@ -595,6 +596,41 @@ def test_another_process_sees_committed_data_and_a_killed_one_loses_none(db: Dat
     assert audit.list_entries(db, entity="patient")[-1].new["code"] == "WRITTEN-BY-CHILD"
 
 
+LEASE_HOLDER = """
+import sys, time
+from exogait.sessions.lease import ServerLease
+lease = ServerLease(sys.argv[1])
+print("held", flush=True)
+time.sleep(600)
+"""
+
+
+def test_one_server_lease_per_database_released_even_by_a_killed_process(db: Database) -> None:
+    first = ServerLease(db.url)
+    with pytest.raises(Conflict, match="another exogait server is serving this database"):
+        ServerLease(db.url)
+    first.release()
+    first.release()  # idempotent
+    holder = subprocess.Popen(
+        [sys.executable, "-c", LEASE_HOLDER, db.url], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        with pytest.raises(Conflict):
+            ServerLease(db.url)
+    finally:
+        holder.kill()
+        holder.wait(timeout=30)
+    deadline = time.monotonic() + 10  # PostgreSQL notices the closed connection
+    while True:
+        try:
+            ServerLease(db.url).release()
+            break
+        except Conflict:
+            assert time.monotonic() < deadline, "a killed process kept the lease"
+            time.sleep(0.1)
+
+
 # --- validation ---------------------------------------------------------------------------------
 
 
@@ -608,7 +644,7 @@ def test_bad_input_raises_clear_errors(db: Database) -> None:
         users.create_user(db, " ", "clinician")
     assert [u.name for u in users.list_users(db)] == ["alice", "bob", "root"]
 
-    with pytest.raises(Invalid, match=r"mass_kg must be in \[35.0, 150.0\], got -70.0"):
+    with pytest.raises(Invalid, match=r"mass_kg must be in \[35, 150\], got -70$"):
         new_patient(db, alice, mass_kg=-70.0)
     with pytest.raises(Invalid, match="height_m must be finite"):
         new_patient(db, alice, height_m=math.nan)

@@ -43,7 +43,7 @@ def in_range(name: str, value: float, low: float, high: float) -> float:
     """A finite number in the closed interval [low, high]."""
     x = finite(name, value)
     if not low <= x <= high:
-        raise ValueError(f"{name} must be in [{low}, {high}], got {x}")
+        raise ValueError(f"{name} must be in [{low:.6g}, {high:.6g}], got {x:.6g}")
     return x
 
 

@@ -17,13 +17,14 @@ import csv
 import io
 import json
 import logging
+import re
 from collections.abc import AsyncIterator
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from fastapi import Depends, FastAPI, HTTPException, Path, Query, Request
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -44,6 +45,7 @@ from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
+from exogait.sessions.lease import ServerLease
 from exogait.sessions.tables import User
 from exogait.web.proxy import close_upstream, live_router
 
@@ -56,6 +58,8 @@ EPISODE_TIMEOUT_S = 60.0
 KEEP_ALIVE_S = 15.0
 """An event stream sends a comment line after this long without an event."""
 RETRY_AFTER_S = 30
+FIELD_FIRST = re.compile(r"^([a-z][a-z0-9_]*(?:\.[a-z0-9_]+)*) (?:must|is|has|needs)\b")
+"""A storage-layer message that starts with the name of its field ("mass_kg must be ...")."""
 
 
 @dataclass
@@ -81,22 +85,49 @@ class State:
     (which shares both)."""
 
     def __init__(
-        self, db_url: str | None, workers: int | None, queue_size: int, live_port: int | None
+        self,
+        db_url: str | None,
+        workers: int | None,
+        queue_size: int,
+        live_port: int | None,
+        lease: ServerLease | None = None,
     ) -> None:
-        self.db = open_database(db_url)  # applies the migrations
-        self.interrupted = job_store.mark_interrupted_on_startup(self.db)
-        self.jobs = JobQueue(DatabaseJobStore(self.db), workers=workers, maxsize=queue_size)
-        self.live: LiveView | None = None
-        if live_port is not None:
-            from exogait.web.live import LiveView
+        # Only the one server of a database may take its unfinished jobs for dead.
+        self.lease = lease if lease is not None else ServerLease(db_url)
+        db: Database | None = None
+        jobs: JobQueue | None = None
+        try:
+            db = open_database(db_url)  # applies the migrations
+            self.interrupted = job_store.mark_interrupted_on_startup(db)
+            jobs = JobQueue(DatabaseJobStore(db), workers=workers, maxsize=queue_size)
+            self.live: LiveView | None = None
+            if live_port is not None:
+                from exogait.web.live import LiveView
 
-            self.live = LiveView(self.db, self.jobs, port=live_port)
+                self.live = LiveView(db, jobs, port=live_port)
+        except BaseException:
+            if jobs is not None:
+                jobs.close()
+            if db is not None:
+                db.close()
+            self.lease.release()
+            raise
+        self.db, self.jobs = db, jobs
+
+    def stopping(self) -> None:
+        """The server was asked to stop: end the running job after its update in progress
+        (interrupted, resumable) and end every event stream, so that the server need not
+        wait for them (safe to call from a signal handler; ``close`` does the rest)."""
+        self.jobs.stop()
 
     def close(self) -> None:
-        if self.live is not None:
-            self.live.close()
-        self.jobs.close()
-        self.db.close()
+        try:
+            if self.live is not None:
+                self.live.close()
+            self.jobs.close()
+            self.db.close()
+        finally:
+            self.lease.release()
 
 
 bearer = HTTPBearer(auto_error=False)
@@ -153,6 +184,7 @@ def current_user(
 UserDep = Annotated[User, Depends(current_user)]
 Id = Annotated[int, Path(ge=1, le=2**31 - 1, description="a database id")]
 """Ids in paths are bounded, so a huge number is a 422, not a database overflow."""
+Version = Annotated[int, Path(ge=1, le=2**31 - 1, description="a profile version: 1, 2, ...")]
 
 
 def create_app(
@@ -160,16 +192,18 @@ def create_app(
     workers: int | None = None,
     queue_size: int = 8,
     live_port: int | None = 0,
+    lease: ServerLease | None = None,
 ) -> FastAPI:
     """The API app; the database is opened (and migrated) when the app starts.
 
     ``live_port`` is the loopback port of the live view's viser server (0: any free port;
-    None: no live view); browsers reach it through ``/live/`` only.
+    None: no live view); browsers reach it through ``/live/`` only. ``lease``: the database's
+    server lease, if the caller took it already (else the app takes it when it starts).
     """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        app.state.exogait = State(db_url, workers, queue_size, live_port)
+        app.state.exogait = State(db_url, workers, queue_size, live_port, lease)
         if app.state.exogait.interrupted:
             log.warning("jobs interrupted by a restart: %s", app.state.exogait.interrupted)
         try:
@@ -191,8 +225,16 @@ def create_app(
 
         return handler
 
-    for error, status in ((NotFound, 404), (Conflict, 409), (Forbidden, 403), (Invalid, 422)):
+    for error, status in ((NotFound, 404), (Conflict, 409), (Forbidden, 403)):
         app.add_exception_handler(error, answer_with(status))
+
+    @app.exception_handler(Invalid)
+    async def invalid(_: Request, exc: Invalid) -> JSONResponse:
+        # The same shape as pydantic's 422s; the storage layer's messages start with the field.
+        message = str(exc)
+        named = FIELD_FIRST.match(message)
+        error = {"field": named.group(1) if named else "", "message": message, "type": "invalid"}
+        return JSONResponse({"detail": [error]}, status_code=422)
 
     @app.exception_handler(RequestValidationError)
     async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -217,7 +259,16 @@ def create_app(
     async def health() -> dict[str, str]:
         return {"status": "ok", "version": __version__}
 
-    api = "/api/v1"
+    # Every route below needs a token and may answer these errors (documented in OpenAPI).
+    errors: dict[int | str, dict[str, Any]] = {
+        401: {"model": schemas.ErrorOut, "description": "no valid bearer token"},
+        404: {"model": schemas.ErrorOut, "description": "not found, or not yours"},
+        409: {"model": schemas.ErrorOut, "description": "contradicts what is stored"},
+        422: {"model": schemas.ValidationErrorOut, "description": "invalid input"},
+        429: {"model": schemas.ErrorOut, "description": "the job queue is full"},
+        503: {"model": schemas.ErrorOut, "description": "an episode took too long or failed"},
+    }
+    api = APIRouter(prefix="/api/v1", responses=errors)
 
     # -- patients ----------------------------------------------------------------------------
 
@@ -227,23 +278,23 @@ def create_app(
     def require_patient(st: State, user: User, patient_id: int) -> Any:
         return found(patient_store.get_patient(st.db, user, patient_id), "patient", patient_id)
 
-    @app.post(f"{api}/patients", status_code=201)
+    @api.post("/patients", status_code=201)
     async def create_patient(
         body: schemas.PatientCreate, st: StateDep, user: UserDep
     ) -> schemas.PatientOut:
         p = await run_in_threadpool(patient_store.create_patient, st.db, user, **body.model_dump())
         return patient_out(p)
 
-    @app.get(f"{api}/patients")
+    @api.get("/patients")
     async def list_patients(st: StateDep, user: UserDep) -> list[schemas.PatientOut]:
         rows = await run_in_threadpool(patient_store.list_patients, st.db, user)
         return [patient_out(p) for p in rows]
 
-    @app.get(f"{api}/patients/{{patient_id}}")
+    @api.get("/patients/{patient_id}")
     async def get_patient(patient_id: Id, st: StateDep, user: UserDep) -> schemas.PatientOut:
         return patient_out(await run_in_threadpool(require_patient, st, user, patient_id))
 
-    @app.patch(f"{api}/patients/{{patient_id}}")
+    @api.patch("/patients/{patient_id}")
     async def update_patient(
         patient_id: Id, body: schemas.PatientUpdate, st: StateDep, user: UserDep
     ) -> schemas.PatientOut:
@@ -254,7 +305,7 @@ def create_app(
         )
         return patient_out(p)
 
-    @app.delete(f"{api}/patients/{{patient_id}}", status_code=204)
+    @api.delete("/patients/{patient_id}", status_code=204)
     async def delete_patient(patient_id: Id, st: StateDep, user: UserDep) -> Response:
         await run_in_threadpool(require_patient, st, user, patient_id)
         await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
@@ -278,7 +329,7 @@ def create_app(
             is_active=p.is_active,
         )
 
-    @app.post(f"{api}/patients/{{patient_id}}/profiles", status_code=201)
+    @api.post("/patients/{patient_id}/profiles", status_code=201)
     async def create_profile(
         patient_id: Id, body: schemas.ProfileCreate, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
@@ -298,7 +349,7 @@ def create_app(
         )
         return profile_out(p)
 
-    @app.get(f"{api}/patients/{{patient_id}}/profiles")
+    @api.get("/patients/{patient_id}/profiles")
     async def list_profiles(
         patient_id: Id, st: StateDep, user: UserDep
     ) -> list[schemas.ProfileOut]:
@@ -306,23 +357,32 @@ def create_app(
         rows = await run_in_threadpool(profile_store.list_versions, st.db, user, patient_id)
         return [profile_out(p) for p in rows]
 
-    @app.get(f"{api}/patients/{{patient_id}}/profiles/{{version}}")
+    @api.get("/patients/{patient_id}/profiles/{version}")
     async def get_profile_version(
-        patient_id: Id, version: Id, st: StateDep, user: UserDep
+        patient_id: Id, version: Version, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
         await run_in_threadpool(require_patient, st, user, patient_id)
         p = await run_in_threadpool(profile_store.get_version, st.db, user, patient_id, version)
         return profile_out(found(p, "profile version", version))
 
-    @app.post(f"{api}/patients/{{patient_id}}/profiles/{{version}}/activate")
+    @api.post("/patients/{patient_id}/profiles/{version}/activate")
     async def activate_profile(
-        patient_id: Id, version: Id, st: StateDep, user: UserDep
+        patient_id: Id, version: Version, st: StateDep, user: UserDep
     ) -> schemas.ProfileOut:
         await run_in_threadpool(require_patient, st, user, patient_id)
         p = await run_in_threadpool(profile_store.activate, st.db, user, patient_id, version)
         return profile_out(p)
 
-    @app.get(f"{api}/profiles/{{profile_id}}/trajectory")
+    @api.get(
+        "/profiles/{profile_id}/trajectory",
+        response_class=Response,
+        responses={
+            200: {
+                "content": {"application/json": {}, "text/csv": {}},
+                "description": "joint angles of one gait cycle (rad), as JSON or CSV",
+            }
+        },
+    )
     async def profile_trajectory(
         profile_id: Id,
         st: StateDep,
@@ -361,7 +421,7 @@ def create_app(
 
     # -- episodes ----------------------------------------------------------------------------
 
-    @app.post(f"{api}/episodes")
+    @api.post("/episodes")
     async def post_episode(
         body: schemas.EpisodeRequest, st: StateDep, user: UserDep
     ) -> dict[str, Any]:
@@ -399,7 +459,7 @@ def create_app(
             429, "the job queue is full; try again later", {"Retry-After": str(RETRY_AFTER_S)}
         )
 
-    @app.post(f"{api}/jobs", status_code=202)
+    @api.post("/jobs", status_code=202)
     async def create_job(body: schemas.JobCreate, st: StateDep, user: UserDep) -> schemas.JobOut:
         patient = await run_in_threadpool(require_patient, st, user, body.patient_id)
         try:
@@ -417,22 +477,32 @@ def create_app(
                 seed=body.seed,
             )
         except ValueError as exc:
-            raise HTTPException(422, str(exc)) from None
+            raise Invalid(str(exc)) from None
         try:
             job = await run_in_threadpool(launch, st.db, st.jobs, user, spec, body.patient_id)
         except QueueFull:
             raise full_queue() from None
         return job_out(job)
 
-    @app.get(f"{api}/jobs")
-    async def list_jobs(st: StateDep, user: UserDep) -> list[schemas.JobOut]:
-        return [job_out(j) for j in await run_in_threadpool(job_store.list_jobs, st.db, user)]
+    @api.get("/jobs")
+    async def list_jobs(
+        st: StateDep,
+        user: UserDep,
+        status: Annotated[schemas.JobStatus | None, Query()] = None,
+        patient_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    ) -> list[schemas.JobOut]:
+        """Your jobs (an admin: everyone's), oldest first; ``status`` and ``patient_id``
+        keep only those jobs."""
+        rows = await run_in_threadpool(
+            lambda: job_store.list_jobs(st.db, user, status=status, patient_id=patient_id)
+        )
+        return [job_out(j) for j in rows]
 
-    @app.get(f"{api}/jobs/{{job_id}}")
+    @api.get("/jobs/{job_id}")
     async def get_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         return job_out(await run_in_threadpool(require_job, st, user, job_id))
 
-    @app.post(f"{api}/jobs/{{job_id}}/cancel")
+    @api.post("/jobs/{job_id}/cancel")
     async def cancel_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         job = await run_in_threadpool(require_job, st, user, job_id)
         if job.status in ("queued", "running") and st.jobs.cancel(job_id):
@@ -444,7 +514,7 @@ def create_app(
             409, f"job {job_id} is {job.status}; only queued or running jobs cancel"
         )
 
-    @app.post(f"{api}/jobs/{{job_id}}/resume", status_code=202)
+    @api.post("/jobs/{job_id}/resume", status_code=202)
     async def resume_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         job = await run_in_threadpool(require_job, st, user, job_id)
         if job.status not in ("interrupted", "cancelled", "failed"):
@@ -459,7 +529,11 @@ def create_app(
             raise full_queue() from None
         return job_out(job)
 
-    @app.get(f"{api}/jobs/{{job_id}}/events")
+    @api.get(
+        "/jobs/{job_id}/events",
+        response_class=StreamingResponse,
+        responses={200: {"content": {"text/event-stream": {}}, "description": "event stream"}},
+    )
     async def job_events(job_id: Id, st: StateDep, user: UserDep) -> StreamingResponse:
         """Server-Sent Events: the updates so far and each new one, then an ``end`` event."""
         job = await run_in_threadpool(require_job, st, user, job_id)
@@ -491,13 +565,15 @@ def create_app(
 
         return StreamingResponse(stream(), media_type="text/event-stream")
 
-    @app.post(f"{api}/jobs/{{job_id}}/profile", status_code=201)
+    @api.post("/jobs/{job_id}/profile", status_code=201)
     async def save_job_as_profile(
-        job_id: Id, body: schemas.JobSaveProfile, st: StateDep, user: UserDep
+        job_id: Id, st: StateDep, user: UserDep, body: schemas.JobSaveProfile | None = None
     ) -> schemas.ProfileOut:
+        activate = (body or schemas.JobSaveProfile()).activate
         p = await run_in_threadpool(
-            lambda: profile_store.save_job(st.db, user, job_id, activate=body.activate)
+            lambda: profile_store.save_job(st.db, user, job_id, activate=activate)
         )
         return profile_out(p)
 
+    app.include_router(api)
     return app

@@ -466,9 +466,12 @@ def serve(
     ] = False,
 ) -> None:
     """Start the REST API, its learning-job runner and the live view (SQLite by default)."""
-    import uvicorn
+    import socket
 
+    from exogait.server import serve as serving
     from exogait.server.app import create_app
+    from exogait.sessions import SessionsError
+    from exogait.sessions.lease import ServerLease
 
     if not 0 < port < 65536:
         fail(f"--port must be in 1-65535, got {port}")
@@ -478,10 +481,22 @@ def serve(
         fail(f"--queue-size must be >= 1, got {queue_size}")
     if not 0 <= live_port < 65536:
         fail(f"--live-port must be in 0-65535, got {live_port}")
-    database = open_db(db)  # fail fast, before the server starts
+    # Whatever can fail does so before any job is touched (a taken port, another server on
+    # this database), with its reason.
+    try:
+        sock = serving.listening_socket(host, port)
+    except socket.gaierror as exc:
+        fail(f"--host: cannot resolve {host!r}: {exc.strerror}")
+    except OSError as exc:
+        fail(f"--port: cannot listen on {host}:{port}: {exc.strerror}")
+    database = open_db(db)
     url = database.url
     database.close()
-    shown = "localhost" if host in ("127.0.0.1", "0.0.0.0") else host
+    try:
+        lease = ServerLease(url)
+    except SessionsError as exc:
+        fail(f"--db: {exc}")
+    shown = f"[{host}]" if ":" in host else host
     typer.echo(f"exogait {__version__}: database {url}")
     typer.echo(f"REST API     http://{shown}:{port}/api/v1")
     typer.echo(f"API docs     http://{shown}:{port}/docs")
@@ -489,9 +504,13 @@ def serve(
         typer.echo(f"live view    http://{shown}:{port}/live/  (sign in with your API token)")
     typer.echo("Create a user with: exogait users add NAME --role clinician")
     app = create_app(
-        url, workers=workers, queue_size=queue_size, live_port=None if no_live else live_port
+        url,
+        workers=workers,
+        queue_size=queue_size,
+        live_port=None if no_live else live_port,
+        lease=lease,
     )
-    uvicorn.run(app, host=host, port=port, log_level="warning")
+    serving.run(app, sock)
 
 
 @app.command()

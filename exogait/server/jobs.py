@@ -6,7 +6,8 @@ when it is full, and nothing already queued is dropped. Each update is handed to
 ``JobStore`` (the database) before subscribers see it, so an event that was streamed is also
 saved. Subscribers get the events, ending with ``None``: in a thread-safe ``queue.Queue``
 (``subscribe``) or, for a coroutine, in an ``asyncio.Queue`` (``subscribe_async``), which holds
-no thread while it waits.
+no thread while it waits. When the server stops (``stop``), the running job ends after its
+update in progress and it and every queued job become ``interrupted``, ready to resume.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from exogait.models.learning import LearnSpec
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
+from exogait.sessions.jobs import SERVER_STOPPED
 from exogait.sessions.tables import Job, User
 
 log = logging.getLogger("exogait.jobs")
@@ -103,6 +105,7 @@ class JobQueue:
         self._entries: dict[int, _Entry] = {}
         self._lock = threading.Lock()
         self._listeners: list[Callable[[int], None]] = []
+        self._stopping = False
         self._thread = threading.Thread(target=self._work, name="exogait-jobs", daemon=True)
         self._thread.start()
 
@@ -195,13 +198,25 @@ class JobQueue:
         threading.Thread(target=relay, daemon=True).start()
         return True
 
-    def close(self) -> None:
-        """Stop the worker after the job in progress is cancelled; shut the pool down."""
+    def stop(self) -> None:
+        """The server is stopping: the running job ends after its update in progress and
+        it and the queued ones become ``interrupted`` (resumable, unlike a cancel); every
+        event stream ends now with an ``interrupted`` end event. Non-blocking, idempotent."""
         with self._lock:
+            self._stopping = True
+            ended: list[_Subscriber] = []
             for entry in self._entries.values():
-                entry.cancelled = True
                 if entry.job is not None:
                     entry.job.cancel()
+                ended.extend(entry.subscribers)
+                entry.subscribers.clear()
+        for q in ended:
+            q.put({"type": "end", "status": "interrupted", "error": SERVER_STOPPED})
+            q.put(None)
+
+    def close(self) -> None:
+        """``stop``, wait for the running job to end; shut the pool down."""
+        self.stop()
         self._pending.put(None)
         self._thread.join(timeout=60)
         self._pool.close()
@@ -220,12 +235,22 @@ class JobQueue:
 
     def _work(self) -> None:
         while (entry := self._pending.get()) is not None:
-            self._run(entry)
+            try:
+                self._run(entry)
+            except Exception:  # e.g. the database went away: the next job may still run
+                log.exception("the runner could not record the end of job %s", entry.job_id)
+
+    def _interrupted(self, entry: _Entry) -> None:
+        self.store.finished(entry.job_id, "interrupted", None, SERVER_STOPPED)
+        self._publish(entry, {"type": "end", "status": "interrupted", "error": SERVER_STOPPED})
 
     def _run(self, entry: _Entry) -> None:
         job_id = entry.job_id
         latest: dict[str, Any] = {}
         try:
+            if self._stopping:
+                self._interrupted(entry)
+                return
             if entry.cancelled:
                 self.store.finished(job_id, "cancelled", None, None)
                 self._publish(entry, {"type": "end", "status": "cancelled"})
@@ -248,7 +273,7 @@ class JobQueue:
             )
             with self._lock:
                 entry.job = job
-                if entry.cancelled:
+                if entry.cancelled or self._stopping:
                     job.cancel()
             self.store.started(job_id)
             learner = job.run()
@@ -263,8 +288,11 @@ class JobQueue:
             self.store.finished(job_id, "succeeded", result, None)
             self._publish(entry, {"type": "end", "status": "succeeded", "result": result})
         except Cancelled:
-            self.store.finished(job_id, "cancelled", None, None)
-            self._publish(entry, {"type": "end", "status": "cancelled"})
+            if entry.cancelled:  # by its user, even if the server is stopping too
+                self.store.finished(job_id, "cancelled", None, None)
+                self._publish(entry, {"type": "end", "status": "cancelled"})
+            else:
+                self._interrupted(entry)
         except Exception as exc:  # a job's failure must not stop the queue
             log.exception("learning job %s failed", job_id)
             try:

@@ -36,6 +36,25 @@ def _walk(spec: EpisodeSpec) -> EpisodeResult:
     return run_episode(spec)
 
 
+ORPHAN_CHECK_S = 1.0
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """A worker's initializer: exit when the process that started it has gone.
+
+    A server killed outright (SIGKILL, out of memory) cannot shut its pool down, and its
+    workers would otherwise wait for work forever. Polled, because the kernel's parent-death
+    signal fires when the starting *thread* ends, and pools are started from threads.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(ORPHAN_CHECK_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exogait-orphan-check", daemon=True).start()
+
+
 class EpisodePool:
     """Walks episodes on ``workers`` processes; ``workers == 1`` walks them in this process."""
 
@@ -74,7 +93,10 @@ class EpisodePool:
         # spawn, not fork: the API server has threads, and a forked child of a threaded
         # process can inherit a held lock.
         return ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
+            max_workers=self.workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_exit_with_parent,
+            initargs=(os.getpid(),),
         )
 
     def warm_up(self, spec: EpisodeSpec) -> None:

@@ -8,13 +8,14 @@ patients within the human range of ``patient.py``.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from exogait.models.gait import MAX_SLOPE_DEG
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+from exogait.sessions.tables import JOB_STATUSES
 
 
 class Strict(BaseModel):
@@ -52,22 +53,35 @@ Code = Annotated[
 ]
 
 
+def _no_nul(value: str) -> str:
+    # PostgreSQL cannot store U+0000 in text; refused here on SQLite too, alike.
+    if "\x00" in value:
+        raise ValueError("must not contain NUL characters (U+0000)")
+    return value
+
+
+Notes = Annotated[str, Field(max_length=4000), AfterValidator(_no_nul)]
+
+
 class PatientCreate(Strict):
     code: Code
     mass_kg: Mass
     height_m: Height
     thigh_length_m: Segment | None = None
     shank_length_m: Segment | None = None
-    notes: Annotated[str, Field(max_length=4000)] = ""
+    notes: Notes = ""
 
 
 class PatientUpdate(Strict):
-    code: Code | None = None
-    mass_kg: Mass | None = None
-    height_m: Height | None = None
+    """The fields to change; omitted ones stay. Only a measured segment length can be
+    cleared (null: computed from the height again)."""
+
+    code: Code = None  # type: ignore[assignment]
+    mass_kg: Mass = None  # type: ignore[assignment]
+    height_m: Height = None  # type: ignore[assignment]
     thigh_length_m: Segment | None = None
     shank_length_m: Segment | None = None
-    notes: Annotated[str, Field(max_length=4000)] | None = None
+    notes: Notes = None  # type: ignore[assignment]
 
 
 class PatientOut(BaseModel):
@@ -141,12 +155,22 @@ class JobCreate(Strict):
     weights: Weights = Weights()
     seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
 
+    @model_validator(mode="after")
+    def _explores(self) -> JobCreate:
+        if max(self.sigma) <= 0:
+            raise ValueError("sigma must not be zero for both k and t: nothing would be learnt")
+        return self
+
+
+JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+assert get_args(JobStatus) == JOB_STATUSES, "JobStatus must list the stored statuses"
+
 
 class JobOut(BaseModel):
     model_config = ConfigDict(from_attributes=True)
 
     id: int
-    status: str
+    status: JobStatus
     patient_id: int | None
     spec: dict[str, Any]
     history: list[dict[str, Any]]
@@ -159,3 +183,21 @@ class JobOut(BaseModel):
 
 class JobSaveProfile(Strict):
     activate: bool = True
+
+
+class ErrorOut(BaseModel):
+    """Every error but a 422: what went wrong, in a sentence."""
+
+    detail: str
+
+
+class FieldError(BaseModel):
+    field: str = Field(description="the field at fault, dotted (``weights.w1``); may be empty")
+    message: str
+    type: str
+
+
+class ValidationErrorOut(BaseModel):
+    """A 422: one entry per field at fault."""
+
+    detail: list[FieldError]

@@ -3,6 +3,7 @@
 Status transitions (anything else raises ``Conflict``)::
 
     queued      -> running | cancelled | failed (it could not even start, e.g. a bad checkpoint)
+                   | interrupted (the server stopped before it started)
     running     -> succeeded | failed | cancelled | interrupted
     interrupted -> queued (resume) | cancelled
     cancelled   -> queued (resume)
@@ -38,13 +39,15 @@ from exogait.sessions.errors import Conflict, Invalid, NotFound
 from exogait.sessions.tables import JOB_KINDS, JOB_STATUSES, Job, User, utcnow
 
 TRANSITIONS: dict[str, tuple[str, ...]] = {
-    "queued": ("running", "cancelled", "failed"),
+    "queued": ("running", "cancelled", "failed", "interrupted"),
     "running": ("succeeded", "failed", "cancelled", "interrupted"),
     "interrupted": ("queued", "cancelled"),
     "cancelled": ("queued",),
     "failed": ("queued",),
     "succeeded": (),
 }
+SERVER_STOPPED = "the server stopped before the job finished"
+"""The error of an interrupted job (it can be resumed from its last completed update)."""
 FINAL = ("succeeded", "failed", "cancelled", "interrupted")
 MAX_ERROR = 10_000
 
@@ -235,7 +238,7 @@ def mark_interrupted_on_startup(db: Database) -> list[int]:
                 .values(
                     status="interrupted",
                     finished_at=utcnow(),
-                    error="the server stopped before the job finished",
+                    error=SERVER_STOPPED,
                 )
             )
     return ids

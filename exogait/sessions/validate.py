@@ -53,6 +53,8 @@ def text(name: str, value: object, max_length: int = MAX_NOTES) -> str:
         raise Invalid(f"{name} must be a string, got {type(value).__name__}")
     if len(value) > max_length:
         raise Invalid(f"{name} must be at most {max_length} characters, got {len(value)}")
+    if "\x00" in value:  # PostgreSQL cannot store it: refused on SQLite too, alike
+        raise Invalid(f"{name} must not contain NUL characters (U+0000)")
     return value
 
 
