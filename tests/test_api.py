@@ -58,17 +58,26 @@ def make_patient(client: httpx.Client, code: str = "P001") -> dict:
     return r.json()
 
 
-def sse_events(client: httpx.Client, job_id: int) -> list[tuple[str, dict]]:
+def sse_events(
+    client: httpx.Client, job_id: int, last_event_id: int | None = None
+) -> list[tuple[str, dict]]:
+    """The events of a job's stream; an update's SSE id is checked to be its index."""
     events = []
-    with client.stream("GET", f"{API}/jobs/{job_id}/events") as r:
+    headers = {} if last_event_id is None else {"Last-Event-ID": str(last_event_id)}
+    with client.stream("GET", f"{API}/jobs/{job_id}/events", headers=headers) as r:
         assert r.status_code == 200
         assert r.headers["content-type"].startswith("text/event-stream")
-        kind = None
+        kind, ident = None, None
         for line in r.iter_lines():
-            if line.startswith("event: "):
+            if line.startswith("id: "):
+                ident = int(line[4:])
+            elif line.startswith("event: "):
                 kind = line[7:]
             elif line.startswith("data: "):
-                events.append((kind, json.loads(line[6:])))
+                data = json.loads(line[6:])
+                assert ident == (data["index"] if kind == "update" else None)
+                events.append((kind, data))
+                ident = None
                 if kind == "end":
                     break
     return events
@@ -210,6 +219,9 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     # a finished job's events replay from the database
     replay = sse_events(c["alice"], job_id)
     assert [k for k, _ in replay] == ["update"] * len(updates) + ["end"]
+    # a client reconnecting after update 0 gets the rest
+    rest = sse_events(c["alice"], job_id, last_event_id=0)
+    assert [e["index"] for k, e in rest if k == "update"] == list(range(1, len(updates)))
     timing = {"elapsed_s", "eta_s", "stop_reason"}
     for live, stored in zip(updates, (e for k, e in replay if k == "update"), strict=True):
         assert {k: v for k, v in live.items() if k not in timing} == {

@@ -24,7 +24,7 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends, FastAPI, HTTPException, Path, Query, Request
+from fastapi import APIRouter, Depends, FastAPI, Header, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -534,18 +534,30 @@ def create_app(
         response_class=StreamingResponse,
         responses={200: {"content": {"text/event-stream": {}}, "description": "event stream"}},
     )
-    async def job_events(job_id: Id, st: StateDep, user: UserDep) -> StreamingResponse:
-        """Server-Sent Events: the updates so far and each new one, then an ``end`` event."""
+    async def job_events(
+        job_id: Id,
+        st: StateDep,
+        user: UserDep,
+        last_event_id: Annotated[int | None, Header(ge=-1)] = None,
+    ) -> StreamingResponse:
+        """Server-Sent Events: the updates so far and each new one, then an ``end`` event.
+
+        Each update's SSE id is its index: a client that reconnects with ``Last-Event-ID``
+        (browsers' EventSource do) gets only the updates after that one."""
         job = await run_in_threadpool(require_job, st, user, job_id)
         events = st.jobs.subscribe_async(job_id)
+        seen = -1 if last_event_id is None else last_event_id
 
         def sse(kind: str, data: dict[str, Any]) -> str:
-            return f"event: {kind}\ndata: {json.dumps(data)}\n\n"
+            ident = f"id: {data['index']}\n" if kind == "update" else ""
+            return f"{ident}event: {kind}\ndata: {json.dumps(data)}\n\n"
 
         async def stream() -> AsyncIterator[str]:
             if events is None:  # finished before we asked: replay the stored history
                 spec = LearnSpec.from_dict(job.spec)
                 for i, record in enumerate(job.history):
+                    if i <= seen:
+                        continue
                     last = i == len(job.history) - 1
                     event = replayed_event(record, spec, last and job.status == "succeeded")
                     yield sse("update", event)
@@ -561,6 +573,8 @@ def create_app(
                     continue
                 if event is None:
                     return
+                if event["type"] == "update" and event["index"] <= seen:
+                    continue
                 yield sse(event["type"], event)
 
         return StreamingResponse(stream(), media_type="text/event-stream")
