@@ -184,6 +184,15 @@ def test_episode(stack) -> None:
     r = c["alice"].post(f"{API}/episodes", json={"k": 1.4, "t": 0.1, "n_steps": 2})
     here = run_episode(EpisodeSpec(k=1.4, t=0.1, n_steps=2, record=False))
     assert r.json()["cost"] == here.cost and r.json()["m"] == here.m == 2
+    # Stored: listed newest first, read back whole, another clinician's not found.
+    listed = c["alice"].get(f"{API}/episodes").json()
+    assert [e["id"] for e in listed] == [r.json()["id"], r.json()["id"] - 1]
+    stored = c["alice"].get(f"{API}/episodes/{r.json()['id']}").json()
+    assert stored["spec"]["k"] == 1.4 and stored["metrics"]["cost"] == here.cost
+    mine = c["alice"].get(f"{API}/episodes", params={"patient_id": p["id"], "limit": 5})
+    assert [e["patient_id"] for e in mine.json()] == [p["id"]]
+    assert c["bob"].get(f"{API}/episodes/{r.json()['id']}").status_code == 404
+    assert c["bob"].get(f"{API}/episodes").json() == []
 
 
 def test_job_end_to_end_events_and_profile(stack) -> None:

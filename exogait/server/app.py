@@ -446,6 +446,24 @@ def create_app(
         )
         return {"id": row.id, **metrics}
 
+    @api.get("/episodes")
+    async def list_episodes(
+        st: StateDep,
+        user: UserDep,
+        patient_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+        limit: Annotated[int, Query(ge=1, le=episode_store.MAX_LIST)] = 100,
+    ) -> list[schemas.EpisodeOut]:
+        """Your stored episodes (an admin: everyone's), newest first."""
+        rows = await run_in_threadpool(
+            lambda: episode_store.list_episodes(st.db, user, patient_id=patient_id, limit=limit)
+        )
+        return [schemas.EpisodeOut.model_validate(e) for e in rows]
+
+    @api.get("/episodes/{episode_id}")
+    async def get_episode(episode_id: Id, st: StateDep, user: UserDep) -> schemas.EpisodeOut:
+        row = await run_in_threadpool(episode_store.get_episode, st.db, user, episode_id)
+        return schemas.EpisodeOut.model_validate(found(row, "episode", episode_id))
+
     # -- jobs --------------------------------------------------------------------------------
 
     def job_out(job: Any) -> schemas.JobOut:

@@ -185,6 +185,18 @@ class JobSaveProfile(Strict):
     activate: bool = True
 
 
+class EpisodeOut(BaseModel):
+    """A stored episode: what was walked (``EpisodeSpec``) and its metrics."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    patient_id: int | None
+    spec: dict[str, Any]
+    metrics: dict[str, Any]
+    created_at: datetime
+
+
 class ErrorOut(BaseModel):
     """Every error but a 422: what went wrong, in a sentence."""
 
