@@ -1,6 +1,7 @@
 """The ``exogait`` console script, run as a real subprocess."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -165,3 +166,38 @@ def test_reproduce_bad_input(tmp_path: Path) -> None:
         assert out.returncode == 2, out.stderr
         assert out.stderr.startswith(f"error: {option}"), out.stderr
         assert len(out.stderr.strip().splitlines()) == 1
+
+
+def strict_json(text: str) -> object:
+    """JSON as the standard has it: NaN and Infinity (which json.dumps writes) are errors."""
+
+    def reject(constant: str) -> None:
+        raise ValueError(f"not JSON: {constant}")
+
+    return json.loads(text, parse_constant=reject)
+
+
+@pytest.mark.parametrize("command", ["episode", "learn"])
+def test_weights_are_capped_as_the_api_caps_them(command: str) -> None:
+    from exogait.models.limits import MAX_WEIGHT
+
+    args = ["--k0", "2", "--t0", "0.1"] if command == "learn" else ["--steps", "1"]
+    out = run(command, *args, "--weights", "1e308,1e308,1e308", "--json")
+    assert out.returncode == 2, out.stdout
+    assert out.stderr.startswith("error: --weights"), out.stderr
+    assert f"{MAX_WEIGHT:g}" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    out = run("episode", "--steps", "1", "--weights", f"{MAX_WEIGHT:g},0,{MAX_WEIGHT:g}", "--json")
+    assert out.returncode == 0, out.stderr
+    assert strict_json(out.stdout)["m"] in (0, 1)
+
+
+def test_json_output_never_holds_nan_or_infinity() -> None:
+    from exogait.server.cli import json_text
+
+    text = json_text({"a": math.nan, "b": [1.0, -math.inf, {"c": math.inf}], "d": 2.5})
+    assert strict_json(text) == {"a": None, "b": [1.0, None, {"c": None}], "d": 2.5}
+    # A real episode that falls in its first step has no stable step to average over.
+    out = run("episode", "--k", "1.23", "--t", "-0.2", "--steps", "2", "--json")
+    assert out.returncode == 0, out.stderr
+    data = strict_json(out.stdout)
+    assert data["m"] == 0 and data["mean_crutch_load_n"] is None

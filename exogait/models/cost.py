@@ -33,7 +33,8 @@ from typing import Literal
 
 import numpy as np
 
-from exogait.models.checks import finite, integer_at_least, non_negative, positive
+from exogait.models.checks import finite, in_range, integer_at_least, non_negative, positive
+from exogait.models.limits import MAX_WEIGHT
 
 CostForm = Literal["normalised", "paper"]
 
@@ -45,7 +46,8 @@ GRAVITY_M_S2: float = 9.81
 
 @dataclass(frozen=True)
 class CostWeights:
-    """The weights w1 (falls), w2 (crutch load), w3 (trunk pitch variance) of eq. (7)."""
+    """The weights w1 (falls), w2 (crutch load), w3 (trunk pitch variance) of eq. (7), each in
+    [0, ``MAX_WEIGHT``] and not all zero."""
 
     w1: float = 1.0 / 3.0
     w2: float = 1.0 / 3.0
@@ -53,7 +55,7 @@ class CostWeights:
 
     def __post_init__(self) -> None:
         for name in ("w1", "w2", "w3"):
-            non_negative(name, getattr(self, name))
+            in_range(name, getattr(self, name), 0.0, MAX_WEIGHT)
         if self.w1 + self.w2 + self.w3 <= 0.0:
             raise ValueError("weights w1, w2, w3 must not all be zero")
 

@@ -7,6 +7,7 @@ show a traceback.
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Annotated
@@ -77,6 +78,23 @@ def fail_on(exc: ValueError) -> None:
     fail(text)
 
 
+def finite_or_none(value: object) -> object:
+    """``value`` with every float that is not finite replaced by None, in nested dicts and lists."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: finite_or_none(v) for key, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_or_none(v) for v in value]
+    return value
+
+
+def json_text(value: object) -> str:
+    """Strict JSON for ``--json``: NaN and Infinity are not JSON (json.dumps writes them
+    anyway), so a number that is not finite, such as a mean over no stable step, is null."""
+    return json.dumps(finite_or_none(value), allow_nan=False)
+
+
 def version_callback(value: bool) -> None:
     if value:
         typer.echo(f"exogait {__version__}")
@@ -107,7 +125,7 @@ def goal(
     except ValueError as exc:
         fail_on(exc)
     if as_json:
-        typer.echo(json.dumps({"g_m": result.g_m, "h_m": result.h_m}))
+        typer.echo(json_text({"g_m": result.g_m, "h_m": result.h_m}))
     else:
         typer.echo(f"g = {result.g_m:.4f} m   h = {result.h_m:.4f} m")
 
@@ -215,7 +233,7 @@ def episode(
                 "phase": result.motion.phase.tolist(),
                 "step": result.motion.step.tolist(),
             }
-        typer.echo(json.dumps(out))
+        typer.echo(json_text(out))
     else:
         print_episode(result)
 
@@ -359,7 +377,7 @@ def learn(
             "result_update": learner.result.index,
             "history": [u.to_dict() for u in learner.history],
         }
-        typer.echo(json.dumps(payload))
+        typer.echo(json_text(payload))
         return
     best = learner.result
     typer.echo(f"{'update':>6} {'k':>7} {'t':>7} {'cost':>8} {'m':>3} {'crutch N':>9} {'g m':>6}")
