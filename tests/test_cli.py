@@ -201,3 +201,33 @@ def test_json_output_never_holds_nan_or_infinity() -> None:
     assert out.returncode == 0, out.stderr
     data = strict_json(out.stdout)
     assert data["m"] == 0 and data["mean_crutch_load_n"] is None
+
+
+def test_learn_checks_out_before_the_job(tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    job = ["--k0", "2", "--t0", "0.1", "--steps", "1", "--rollouts", "2", "--updates", "1"]
+    for bad, named in (
+        (Path("/nonexistent/dir/h.csv"), "/nonexistent/dir"),
+        (afile / "h.csv", str(afile)),
+        (tmp_path, str(tmp_path)),
+    ):
+        out = run("learn", *job, "--workers", "1", "--out", str(bad))
+        assert out.returncode == 2
+        # One line and nothing else: no "update 0: ..." progress, so the job never started.
+        assert out.stderr.startswith("error: --out: cannot write"), out.stderr
+        assert named in out.stderr and len(out.stderr.strip().splitlines()) == 1
+        assert out.stdout == ""
+    out = run("model", "--xml", "/nonexistent/dir/heha.xml")
+    assert out.returncode == 2 and out.stderr.startswith("error: --xml: cannot write /nonexistent")
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_reproduce_checks_every_output_before_any_work(tmp_path: Path) -> None:
+    (tmp_path / "report.md").mkdir()  # the report, written last, could not be
+    for out_dir, named in (("/proc", "/proc"), (str(tmp_path), "report.md")):
+        out = run("reproduce", "--quick", "--workers", "1", "--out", out_dir)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.startswith("error: --out: "), out.stderr
+        assert named in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["report.md"]  # no probe file left behind

@@ -78,6 +78,21 @@ def fail_on(exc: ValueError) -> None:
     fail(text)
 
 
+def cannot_write(option: str, path: Path, exc: OSError) -> None:
+    """Fail with the OSError met writing ``path`` (or its directory: ``exc.filename``)."""
+    fail(f"{option}: cannot write {exc.filename or path}: {exc.strerror or exc}")
+
+
+def check_output(option: str, path: Path) -> None:
+    """Fail now, before the work, if the output file ``path`` cannot be written."""
+    from exogait.server.outputs import check_file
+
+    try:
+        check_file(path)
+    except OSError as exc:
+        cannot_write(option, path, exc)
+
+
 def finite_or_none(value: object) -> object:
     """``value`` with every float that is not finite replaced by None, in nested dicts and lists."""
     if isinstance(value, float):
@@ -148,12 +163,11 @@ def model(
         terrain = Terrain(slope_deg=slope)
     except ValueError as exc:
         fail_on(exc)
-    if xml.is_dir():
-        fail(f"--xml: {xml} is a directory")
+    check_output("--xml", xml)
     try:
         xml.write_text(to_xml(patient, terrain))
     except OSError as exc:
-        fail(f"--xml: cannot write {xml}: {exc.strerror}")
+        cannot_write("--xml", xml, exc)
     typer.echo(f"wrote {xml} ({patient_mass:g} kg, {patient_height:g} m, slope {slope:g} deg)")
 
 
@@ -339,8 +353,8 @@ def learn(
         pool = EpisodePool(workers)
     except ValueError as exc:
         fail_on(exc)
-    if out is not None and out.is_dir():
-        fail(f"--out: {out} is a directory")
+    if out is not None:
+        check_output("--out", out)
     show_bar = sys.stderr.isatty() and not as_json
     with (
         pool,
@@ -361,14 +375,8 @@ def learn(
 
         learner = LearningJob(spec, pool, on_update=progress).run()
     rows = history_rows(learner)
-    if out is not None:
-        try:
-            with out.open("w", newline="") as f:
-                writer = csv.writer(f)
-                writer.writerow(HISTORY_COLUMNS)
-                writer.writerows(rows)
-        except OSError as exc:
-            fail(f"--out: cannot write {out}: {exc.strerror}")
+    # The results go to stdout first: should the CSV fail after all (a disk filled up during
+    # the job), the job is not lost with it.
     if as_json:
         payload = {
             "spec": spec.to_dict(),
@@ -378,7 +386,20 @@ def learn(
             "history": [u.to_dict() for u in learner.history],
         }
         typer.echo(json_text(payload))
-        return
+    else:
+        print_history(learner, rows, steps)
+    if out is not None:
+        try:
+            with out.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(HISTORY_COLUMNS)
+                writer.writerows(rows)
+        except OSError as exc:
+            cannot_write("--out", out, exc)
+
+
+def print_history(learner: Learner, rows: list[tuple[object, ...]], steps: int) -> None:
+    """A readable table of a learning job's updates and its result."""
     best = learner.result
     typer.echo(f"{'update':>6} {'k':>7} {'t':>7} {'cost':>8} {'m':>3} {'crutch N':>9} {'g m':>6}")
     for r in rows:

@@ -25,8 +25,9 @@ import math
 import subprocess
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -39,6 +40,7 @@ from exogait.models.gait import Z_COM_UNIT_PER_M
 from exogait.models.learning import Learner, LearnSpec
 from exogait.models.patient import Patient
 from exogait.server.landscape import K_RANGE, T_RANGE_M, cell_edges, grid_axis
+from exogait.server.outputs import check_file
 from exogait.server.runner import EpisodePool, LearningJob, UpdateEvent
 
 # --- the experiments -------------------------------------------------------------------------
@@ -182,8 +184,20 @@ def _theta(k: float | None, t: float | None) -> str:
     return f"[{_fmt(k, 3)}, {_fmt(t, 3)}]"
 
 
+@contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """Report an ``OSError`` while writing ``path`` (a full disk, say) as the ``ValueError``
+    naming ``out_dir`` that ``reproduce`` documents, so the CLI says ``--out``."""
+    try:
+        yield
+    except OSError as exc:
+        raise ValueError(
+            f"out_dir {path.parent}: cannot write {path.name}: {exc.strerror or exc}"
+        ) from None
+
+
 def _write_csv(path: Path, columns: Sequence[str], rows: Sequence[Sequence[object]]) -> None:
-    with path.open("w", newline="") as f:
+    with _writing(path), path.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)
         writer.writerows([[_cell(x) for x in row] for row in rows])
@@ -343,7 +357,8 @@ def reproduce(
     ``workers`` worker processes walk the episodes (default: all cores); ``progress`` gets a
     line per stage and per learning update; ``command`` is stamped on the report (default: the
     equivalent ``exogait reproduce`` command). Raises ``ValueError`` naming ``out_dir`` when it
-    is not a usable directory, or naming ``workers``.
+    is not a usable directory or one of its outputs cannot be written (each is tried before any
+    work), or naming ``workers``.
     """
     out_dir = Path(out_dir)
     if workers is not None and (
@@ -356,6 +371,13 @@ def reproduce(
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ValueError(f"out_dir {out_dir} cannot be created: {exc.strerror or exc}") from None
+    for name in (*CSV_FILES.values(), *PNG_FILES.values(), REPORT_FILE):
+        try:
+            check_file(out_dir / name)  # now, not after minutes of learning
+        except OSError as exc:
+            raise ValueError(
+                f"out_dir {out_dir}: cannot write {name}: {exc.strerror or exc}"
+            ) from None
     settings = QUICK if quick else FULL
     command = command or default_command(out_dir, quick, workers)
     patient = Patient()
@@ -480,11 +502,10 @@ def reproduce(
 
     say("figures, verdicts and report.md ...")
     tables = read_tables(out_dir)
-    png_paths = {
-        "fig6": plot_fig6(tables, out_dir / PNG_FILES["fig6"]),
-        "fig7": plot_fig7(tables, out_dir / PNG_FILES["fig7"]),
-        "landscape": plot_landscape(tables, out_dir / PNG_FILES["landscape"]),
-    }
+    png_paths = {}
+    for name, plot in (("fig6", plot_fig6), ("fig7", plot_fig7), ("landscape", plot_landscape)):
+        with _writing(out_dir / PNG_FILES[name]):
+            png_paths[name] = plot(tables, out_dir / PNG_FILES[name])
     found = verdicts(tables)
     elapsed = time.perf_counter() - started
     stamp = {
@@ -496,7 +517,8 @@ def reproduce(
         "wall time": f"{elapsed:.0f} s on {n_workers} worker process(es)",
     }
     report_path = out_dir / REPORT_FILE
-    report_path.write_text(render_report(tables, found, stamp, settings, patient))
+    with _writing(report_path):
+        report_path.write_text(render_report(tables, found, stamp, settings, patient))
     say(f"wrote {report_path} ({elapsed:.0f} s)")
     return Report(
         out_dir=out_dir,
