@@ -32,16 +32,20 @@ def test_goal_json() -> None:
 @pytest.mark.parametrize(
     ("args", "option"),
     [
-        (["--k", "nan", "--t", "0.1", "--z-com", "0.9"], "k"),
+        (["--k", "nan", "--t", "0.1", "--z-com", "0.9"], "--k"),
         (["--k", "1", "--t", "0.1", "--z-com", "0.9", "--slope", "30"], "--slope"),
         (["--k", "1", "--t", "0.1", "--z-com", "-1"], "--z-com"),
+        (["--k", "1.53", "--t", "0.13", "--z-com", "90"], "--z-com"),  # centimetres
+        (["--k", "1.53", "--t", "0.13", "--z-com", "0.1"], "--z-com"),
+        (["--k", "1e308", "--t", "1e308", "--z-com", "1e-300"], "--k"),  # g overflowed
+        (["--k", "1.5", "--t", "0.6", "--z-com", "0.9"], "--t"),
     ],
 )
 def test_goal_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
     out = run("goal", *args)
     assert out.returncode == 2
     assert "Traceback" not in out.stderr
-    assert option in out.stderr
+    assert out.stderr.startswith(f"error: {option}"), out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
 
 
@@ -66,6 +70,25 @@ def test_episode_table_and_json() -> None:
         (["--patient-height", "0.5"], "--patient-height"),
         (["--weights", "1,1"], "--weights"),
         (["--weights", "-1,1,1"], "--weights"),
+        (["--weights", "101,1,1"], "--weights"),
+        # The API's bounds (server/schemas.py), from models/limits.py and pi2.py:
+        (["--steps", "100000"], "--steps"),
+        (["--steps", "13"], "--steps"),
+        (["--fixed-step", "5"], "--fixed-step"),
+        (["--fixed-step", "0"], "--fixed-step"),
+        (["--fixed-step", "-0.1"], "--fixed-step"),
+        (["--k", "9"], "--k"),
+        (["--k", "0.4"], "--k"),
+        (["--t", "0.6"], "--t"),
+        (["--crutch-jitter", "1000"], "--crutch-jitter"),
+        (["--crutch-jitter", "0.001", "--seed", "-1"], "--seed"),
+        (["--crutch-jitter", "0.001", "--seed", str(2**31)], "--seed"),
+        # Options that would change nothing:
+        (["--with-motion"], "--with-motion"),
+        (["--fixed-step", "0.12", "--k", "1.53"], "--k"),
+        (["--fixed-step", "0.12", "--t", "0.13"], "--t"),
+        (["--seed", "3"], "--seed"),
+        (["--seed", "3", "--crutch-jitter", "0"], "--seed"),
     ],
 )
 def test_episode_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
@@ -110,6 +133,18 @@ def test_model_writes_mjcf_that_mujoco_loads(tmp_path: Path) -> None:
         (["--k0", "9"], "--k0"),
         (["--t0", "0.9"], "--t0"),
         (["--workers", "0"], "--workers"),
+        (["--workers", "1000"], "--workers"),
+        # The API's bounds (server/schemas.py), from models/limits.py:
+        (["--updates", "51"], "--updates"),
+        (["--rollouts", "11"], "--rollouts"),
+        (["--steps", "13"], "--steps"),
+        (["--lambda", "11"], "--lambda"),
+        (["--seed", str(2**31)], "--seed"),
+        (["--seed", "-1"], "--seed"),
+        (["--sigma", "1e9,1e9"], "--sigma"),
+        (["--sigma", "nan,0.1"], "--sigma"),
+        (["--sigma", "0,0"], "--sigma"),  # no exploration: nothing to learn from
+        (["--weights", "0,0,0"], "--weights"),
     ],
 )
 def test_learn_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
@@ -231,3 +266,22 @@ def test_reproduce_checks_every_output_before_any_work(tmp_path: Path) -> None:
         assert out.stderr.startswith("error: --out: "), out.stderr
         assert named in out.stderr and len(out.stderr.strip().splitlines()) == 1
     assert [p.name for p in tmp_path.iterdir()] == ["report.md"]  # no probe file left behind
+
+
+def test_episode_options_that_change_something_are_taken() -> None:
+    out = run("episode", "--steps", "1", "--json", "--with-motion")
+    assert out.returncode == 0, out.stderr
+    motion = strict_json(out.stdout)["motion"]
+    assert len(motion["t"]) == len(motion["qpos"]) > 10
+    # The seed changes the jittered crutch placements, hence the episode.
+    walks = [
+        strict_json(
+            run(
+                "episode", "--steps", "1", "--json", "--crutch-jitter", "0.01", "--seed", seed
+            ).stdout
+        )
+        for seed in ("1", "2")
+    ]
+    assert walks[0]["steps"][0]["crutch_load_n"] != walks[1]["steps"][0]["crutch_load_n"]
+    out = run("episode", "--steps", "1", "--fixed-step", "0.6", "--json")  # the bound itself
+    assert out.returncode == 0, out.stderr

@@ -87,6 +87,8 @@ class LearnSpec:
         object.__setattr__(self, "low", tuple(float(x) for x in self.low))
         object.__setattr__(self, "high", tuple(float(x) for x in self.high))
         config = self.pi2_config()  # validates K, N, sigma, decay, bounds, seed
+        if max(config.sigma) == 0.0:  # PI^2 would try theta alone, update after update
+            raise ValueError(f"sigma must not be all zero (no exploration), got {self.sigma}")
         for name, value, lo, hi in (
             ("k0", self.k0, config.low[0], config.high[0]),
             ("t0", self.t0, config.low[1], config.high[1]),

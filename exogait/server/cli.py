@@ -20,7 +20,20 @@ from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
 from exogait.models.heha import to_xml
 from exogait.models.learning import Learner
+from exogait.models.limits import (
+    MAX_CRUTCH_JITTER_M,
+    MAX_EPISODE_STEPS,
+    MAX_FIXED_STEP_M,
+    MAX_LAMBDA,
+    MAX_SEED,
+    MAX_SIGMA,
+    MAX_UPDATES,
+    MAX_WEIGHT,
+    ROLLOUTS_RANGE,
+    Z_COM_RANGE_M,
+)
 from exogait.models.patient import Patient, Terrain
+from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 app = typer.Typer(
     name="exogait",
@@ -78,6 +91,47 @@ def fail_on(exc: ValueError) -> None:
     fail(text)
 
 
+def within(
+    option: str, value: float, low: float, high: float, *, low_open: bool = False, note: str = ""
+) -> None:
+    """Fail unless ``value`` is in [low, high] (in (low, high] with ``low_open``); NaN fails."""
+    above = value > low if low_open else value >= low
+    if not (above and value <= high):
+        fail(f"{option} must be in {'(' if low_open else '['}{low}, {high}], got {value}{note}")
+
+
+def given(ctx: typer.Context, name: str) -> bool:
+    """Whether the parameter ``name`` was typed on the command line rather than defaulted."""
+    # By name: Typer ships its own copy of click, whose ParameterSource is not click's.
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name == "COMMANDLINE"
+
+
+KT_LIMITS: tuple[str, ...] = tuple(
+    f"[{lo}, {hi}]" for lo, hi in zip(DEFAULT_KT_LOW, DEFAULT_KT_HIGH, strict=True)
+)
+"""The PI^2 limits of k and of t as text, for help lines."""
+
+
+def check_kt(k: float, t: float) -> None:
+    """--k and --t within the PI^2 limits, as the API keeps them."""
+    within("--k", k, DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0])
+    within("--t", t, DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1])
+
+
+def check_workers(workers: int | None) -> None:
+    """--workers: 1 to the cores this process may use; more would only share those cores."""
+    if workers is not None:
+        from exogait.server.runner import default_workers
+
+        within("--workers", workers, 1, default_workers(), note=" (the cores this process has)")
+
+
+def parse_weights(text: str | None) -> CostWeights:
+    """``--weights w1,w2,w3`` (1/3 each when not given); a ValueError names w1, w2 or w3."""
+    return CostWeights() if text is None else CostWeights.parse(text)
+
+
 def cannot_write(option: str, path: Path, exc: OSError) -> None:
     """Fail with the OSError met writing ``path`` (or its directory: ``exc.filename``)."""
     fail(f"{option}: cannot write {exc.filename or path}: {exc.strerror or exc}")
@@ -128,13 +182,26 @@ def root(
 
 @app.command()
 def goal(
-    k: Annotated[float, typer.Option(help="Gait parameter k of eq. (1).")],
-    t: Annotated[float, typer.Option(help="Gait parameter t of eq. (1), metres.")],
-    z_com: Annotated[float, typer.Option(help="CoM height above the stance ankle, metres.")],
+    k: Annotated[float, typer.Option(help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")],
+    t: Annotated[
+        float, typer.Option(help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}.")
+    ],
+    z_com: Annotated[
+        float,
+        typer.Option(
+            help=f"CoM height above the stance ankle, metres "
+            f"({Z_COM_RANGE_M[0]}-{Z_COM_RANGE_M[1]})."
+        ),
+    ],
     slope: Annotated[float, typer.Option(help="Uphill slope, degrees (0-20).")] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Swing-ankle goal (g, h) from [k, t], the CoM height and the slope, eq. (1)-(2)."""
+    """Swing-ankle goal (g, h) from [k, t], CoM height and slope.
+
+    Eq. (1)-(2), with k and t within the PI^2 limits, as for an episode.
+    """
+    check_kt(k, t)
+    within("--z-com", z_com, *Z_COM_RANGE_M, note=" (metres, not centimetres)")
     try:
         result = gait.swing_goal(k, t, z_com, slope)
     except ValueError as exc:
@@ -148,6 +215,17 @@ def goal(
 PatientMass = Annotated[float, typer.Option("--patient-mass", help="Patient mass, kg.")]
 PatientHeight = Annotated[float, typer.Option("--patient-height", help="Patient height, m.")]
 Slope = Annotated[float, typer.Option("--slope", help="Uphill slope, degrees (0-20).")]
+Weights = Annotated[
+    str | None,
+    typer.Option(
+        "--weights",
+        help=f"Cost weights w1,w2,w3 of eq. (7), each 0-{MAX_WEIGHT:g}.",
+        show_default="1/3 each",
+    ),
+]
+Workers = Annotated[
+    int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
+]
 
 
 @app.command()
@@ -195,32 +273,68 @@ def print_episode(result: EpisodeResult) -> None:
 
 @app.command()
 def episode(
-    k: Annotated[float, typer.Option("--k", help="Gait parameter k of eq. (1).")] = 1.53,
-    t: Annotated[float, typer.Option("--t", help="Gait parameter t of eq. (1), metres.")] = 0.13,
+    ctx: typer.Context,
+    k: Annotated[
+        float, typer.Option("--k", help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")
+    ] = 1.53,
+    t: Annotated[
+        float,
+        typer.Option("--t", help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}."),
+    ] = 0.13,
     slope: Slope = 12.0,
-    steps: Annotated[int, typer.Option("--steps", help="Steps N of the episode.")] = 6,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps N of the episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 6,
     fixed_step: Annotated[
         float | None,
-        typer.Option("--fixed-step", help="Fixed step length g in metres (the baseline)."),
+        typer.Option(
+            "--fixed-step",
+            help=f"Walk the baseline instead: a fixed step length g, metres, up to "
+            f"{MAX_FIXED_STEP_M} (takes no --k, --t).",
+        ),
     ] = None,
     patient_mass: PatientMass = 75.0,
     patient_height: PatientHeight = 1.75,
-    weights: Annotated[
-        str, typer.Option("--weights", help="Cost weights w1,w2,w3 of eq. (7).")
-    ] = "0.3333333333333333,0.3333333333333333,0.3333333333333333",
+    weights: Weights = None,
     paper_cost: Annotated[
         bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")
     ] = False,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the crutch-placement jitter.")] = 0,
+    seed: Annotated[
+        int,
+        typer.Option("--seed", help="Seed of the crutch-placement jitter (needs --crutch-jitter)."),
+    ] = 0,
     crutch_jitter: Annotated[
-        float, typer.Option("--crutch-jitter", help="Pilot's crutch placement jitter, m (SD).")
+        float,
+        typer.Option(
+            "--crutch-jitter",
+            help=f"Pilot's crutch placement jitter, m (SD), up to {MAX_CRUTCH_JITTER_M}.",
+        ),
     ] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print every metric as JSON.")] = False,
     with_motion: Annotated[
         bool, typer.Option("--with-motion", help="With --json: include the recorded motion.")
     ] = False,
 ) -> None:
-    """Walk one episode by physics and print its per-step metrics and cost (eq. 7)."""
+    """Walk one episode by physics; print its metrics and cost.
+
+    Per step and for the episode, with the cost of eq. (7). An option that would change
+    nothing is an error: --k or --t with --fixed-step, --with-motion without --json, --seed
+    without --crutch-jitter.
+    """
+    if fixed_step is not None:
+        for option in ("k", "t"):
+            if given(ctx, option):
+                fail(f"--{option}: a --fixed-step episode has no k or t; give one or the other")
+    if with_motion and not as_json:
+        fail("--with-motion: the motion is printed only with --json")
+    if given(ctx, "seed") and crutch_jitter == 0.0:
+        fail("--seed: it seeds the crutch-placement jitter, which is off without --crutch-jitter")
+    check_kt(k, t)
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
+    if fixed_step is not None:
+        within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
+    within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
+    within("--seed", seed, 0, MAX_SEED)
     try:
         spec = EpisodeSpec(
             k=k,
@@ -229,7 +343,7 @@ def episode(
             n_steps=steps,
             fixed_step_m=fixed_step,
             patient=Patient(mass_kg=patient_mass, height_m=patient_height),
-            weights=CostWeights.parse(weights),
+            weights=parse_weights(weights),
             cost_form="paper" if paper_cost else "normalised",
             seed=seed,
             crutch_jitter_m=crutch_jitter,
@@ -304,38 +418,57 @@ def learn(
     k0: Annotated[float, typer.Option("--k0", help="Starting k.")],
     t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")],
     slope: Slope = 12.0,
-    steps: Annotated[int, typer.Option("--steps", help="Steps N per episode.")] = 6,
-    rollouts: Annotated[int, typer.Option("--rollouts", help="Rollouts K per update.")] = 5,
-    updates: Annotated[int, typer.Option("--updates", help="Most updates.")] = 20,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps N per episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 6,
+    rollouts: Annotated[
+        int,
+        typer.Option(
+            "--rollouts", help=f"Rollouts K per update, {ROLLOUTS_RANGE[0]}-{ROLLOUTS_RANGE[1]}."
+        ),
+    ] = 5,
+    updates: Annotated[int, typer.Option("--updates", help=f"Most updates, 1-{MAX_UPDATES}.")] = 20,
     sigma: Annotated[
         str,
         typer.Option(
             "--sigma",
-            help="Exploration SD for k,t (decays 0.85 per update once a gait walks a step).",
+            help=f"Exploration SD for k,t, each 0-{MAX_SIGMA:g}, not both 0 (decays 0.85 per "
+            "update once a gait walks a step).",
         ),
     ] = "0.25,0.09",
-    lam: Annotated[float, typer.Option("--lambda", help="PI^2 temperature, eq. (10).")] = 0.1,
-    weights: Annotated[
-        str, typer.Option("--weights", help="Cost weights w1,w2,w3 of eq. (7).")
-    ] = "0.3333333333333333,0.3333333333333333,0.3333333333333333",
+    lam: Annotated[
+        float,
+        typer.Option("--lambda", help=f"PI^2 temperature of eq. (10), up to {MAX_LAMBDA:g}."),
+    ] = 0.1,
+    weights: Weights = None,
     patient_mass: PatientMass = 75.0,
     patient_height: PatientHeight = 1.75,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the PI^2 exploration.")] = 0,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
-    ] = None,
+    workers: Workers = None,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the full history as JSON.")
     ] = False,
     out: Annotated[Path | None, typer.Option("--out", help="Write the history as CSV.")] = None,
 ) -> None:
-    """Learn [k, t] by PI^2 over episodes (Table 1); the evaluation episode of every update."""
+    """Learn [k, t] by PI^2 over episodes (the paper's Table 1).
+
+    Prints the evaluation episode of every update and the result, the best evaluated gait.
+    """
     import csv
     import sys
 
     from exogait.models.learning import LearnSpec
     from exogait.server.runner import EpisodePool, LearningJob
 
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
+    within("--rollouts", rollouts, *ROLLOUTS_RANGE)
+    within("--updates", updates, 1, MAX_UPDATES)
+    sigmas = parse_pair("--sigma", sigma)
+    for value in sigmas:
+        within("--sigma", value, 0.0, MAX_SIGMA, note=" (each of k and t)")
+    within("--lambda", lam, 0.0, MAX_LAMBDA, low_open=True)
+    within("--seed", seed, 0, MAX_SEED)
+    check_workers(workers)
     try:
         spec = LearnSpec(
             k0=k0,
@@ -344,9 +477,9 @@ def learn(
             n_steps=steps,
             n_rollouts=rollouts,
             n_updates=updates,
-            sigma=parse_pair("--sigma", sigma),
+            sigma=sigmas,
             lam=lam,
-            weights=CostWeights.parse(weights),
+            weights=parse_weights(weights),
             patient=Patient(mass_kg=patient_mass, height_m=patient_height),
             seed=seed,
         )
@@ -541,13 +674,12 @@ def reproduce(
     quick: Annotated[
         bool, typer.Option("--quick", help="Every table, smaller: a few minutes.")
     ] = False,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
-    ] = None,
+    workers: Workers = None,
 ) -> None:
     """Reproduce the paper's Table 2, Fig. 6, Fig. 7 and Table 3 and a cost landscape."""
     from exogait.server.reproduce import reproduce as run_reproduce
 
+    check_workers(workers)
     try:
         report = run_reproduce(
             out, quick=quick, workers=workers, progress=lambda m: typer.echo(m, err=True)
@@ -562,7 +694,9 @@ def reproduce(
 @bench_app.command("episode")
 def bench_episode(
     slope: Slope = 12.0,
-    steps: Annotated[int, typer.Option("--steps", help="Steps per episode.")] = 10,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps per episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 10,
     repeats: Annotated[int, typer.Option("--repeats", help="Episodes to time.")] = 3,
 ) -> None:
     """Episode speed: simulated s per wall s, and runner steps/s against raw mj_step."""
@@ -570,6 +704,7 @@ def bench_episode(
 
     if repeats < 1:
         fail("--repeats must be >= 1")
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
     try:
         spec = EpisodeSpec(slope_deg=slope, n_steps=steps, record=False)
     except ValueError as exc:
@@ -585,9 +720,7 @@ def main() -> None:
 
 @bench_app.command("learn")
 def bench_learn(
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
-    ] = None,
+    workers: Workers = None,
     k0: Annotated[float, typer.Option("--k0", help="Starting k.")] = 2.0,
     t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")] = 0.1,
 ) -> None:
@@ -596,9 +729,8 @@ def bench_learn(
     from exogait.server.bench import bench_learn as run_bench
     from exogait.server.runner import default_workers
 
+    check_workers(workers)
     n = default_workers() if workers is None else workers
-    if n < 1:
-        fail("--workers must be >= 1")
     try:
         spec = LearnSpec(k0=k0, t0=t0)
     except ValueError as exc:
