@@ -285,3 +285,53 @@ def test_episode_options_that_change_something_are_taken() -> None:
     assert walks[0]["steps"][0]["crutch_load_n"] != walks[1]["steps"][0]["crutch_load_n"]
     out = run("episode", "--steps", "1", "--fixed-step", "0.6", "--json")  # the bound itself
     assert out.returncode == 0, out.stderr
+
+
+def test_users_token_list_and_revoke(tmp_path: Path) -> None:
+    from exogait.sessions import open_database, users
+
+    db = ["--db", str(tmp_path / "users.sqlite3")]
+
+    def user(*args: str, code: int = 0) -> list[str]:
+        out = run("users", *args, *db)
+        assert out.returncode == code, out.stderr
+        return out.stdout.strip().splitlines() if code == 0 else [out.stderr.strip()]
+
+    assert user("list") == [
+        "no users yet; create one with: exogait users add NAME --role clinician"
+    ]
+    first = user("add", "alice")[-1]
+    user("add", "root", "--role", "admin")
+    listing = user("list")
+    assert [line.split() for line in listing] == [
+        ["name", "role", "token"],
+        ["alice", "clinician", "active"],
+        ["root", "admin", "active"],
+    ]
+    assert user("revoke", "alice") == ["revoked the token of 'alice'"]
+    again = user("revoke", "alice")  # says so, and is no error: the token is revoked
+    assert len(again) == 1 and "already revoked" in again[0] and "nothing changed" in again[0]
+    listing = user("list")
+    assert listing[1].split()[:3] == ["alice", "clinician", "revoked"] and "active" in listing[2]
+    assert first not in "\n".join(listing)  # never a token (nor its hash)
+
+    assert user("add", "alice", code=2)[0].startswith("error: a user named 'alice' already exists")
+    reenabled = user("token", "alice")
+    assert reenabled[0].startswith("re-enabled clinician 'alice', revoked since ")
+    second = reenabled[-1]
+    newest = user("token", "alice")
+    assert "the old one no longer works" in newest[0]
+    assert "active" in user("list")[1]
+    with open_database(db[1]) as database:
+        assert users.authenticate(database, first) is None
+        assert users.authenticate(database, second) is None
+        assert users.authenticate(database, newest[-1]).name == "alice"
+
+    for args, message in (
+        (["token", "nobody"], "error: no user named 'nobody'"),
+        (["revoke", "nobody"], "error: no user named 'nobody'"),
+        (["add", "bob", "--role", "superuser"], "error: --role: role must be one of"),
+        (["add", "b b"], "error: NAME: name must be"),
+    ):
+        (line,) = user(*args, code=2)
+        assert line.startswith(message), line
