@@ -15,6 +15,9 @@ RUN pip install --no-cache-dir .
 
 USER 10001
 WORKDIR /home/exogait
+# The database's directory: an explicitly configured SQLite path must exist (exogait creates
+# only the directory of its built-in default).
+RUN mkdir /home/exogait/data
 # 8000: the REST API and the live view at /live/ (viser itself listens on loopback only).
 EXPOSE 8000
 ENV EXOGAIT_DATABASE_URL=sqlite:////home/exogait/data/exogait.sqlite3

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +12,15 @@ import pytest
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 
 
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([EXOGAIT, *args], capture_output=True, text=True, timeout=120)
+def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """The console script; ``env`` adds to (does not replace) this process's environment."""
+    return subprocess.run(
+        [EXOGAIT, *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=None if env is None else {**os.environ, **env},
+    )
 
 
 def test_help_lists_commands() -> None:
@@ -335,3 +343,20 @@ def test_users_token_list_and_revoke(tmp_path: Path) -> None:
     ):
         (line,) = user(*args, code=2)
         assert line.startswith(message), line
+
+
+def test_a_mistyped_database_path_is_an_error_not_a_new_database(tmp_path: Path) -> None:
+    missing = tmp_path / "typo" / "x.sqlite3"
+    out = run("users", "list", "--db", str(missing))
+    assert out.returncode == 2
+    assert out.stderr.startswith("error: --db: "), out.stderr
+    assert f"directory {missing.parent} " in out.stderr and "does not exist" in out.stderr
+    # From the environment, the message names the variable, not an option that was not given.
+    out = run("users", "list", env={"EXOGAIT_DATABASE_URL": f"sqlite:///{missing}"})
+    assert out.returncode == 2
+    assert out.stderr.startswith("error: EXOGAIT_DATABASE_URL: the directory"), out.stderr
+    assert not missing.parent.exists()
+    # The built-in default is the one path whose directory is created.
+    out = run("users", "list", env={"HOME": str(tmp_path), "EXOGAIT_DATABASE_URL": ""})
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / ".local/share/exogait/exogait.sqlite3").is_file()

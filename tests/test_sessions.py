@@ -138,9 +138,18 @@ def test_resolve_url(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     assert default.parent.is_dir()
     monkeypatch.setenv(dbmod.ENV_VAR, "postgres://u@127.0.0.1:5432/clinic")
     assert resolve_url(None) == "postgresql+psycopg://u@127.0.0.1:5432/clinic"
+    (tmp_path / "other").mkdir()
     explicit = tmp_path / "other/x.sqlite3"
     assert resolve_url(str(explicit)) == f"sqlite:///{explicit}"  # the argument wins
-    assert (tmp_path / "other").is_dir()
+    # A SQLite file given by hand needs its directory: a typo must not make a fresh database.
+    missing = tmp_path / "typo/x.sqlite3"
+    for given in (str(missing), f"sqlite:///{missing}"):
+        with pytest.raises(Invalid, match=f"directory {tmp_path / 'typo'} .* does not exist"):
+            resolve_url(given)
+    monkeypatch.setenv(dbmod.ENV_VAR, str(missing))
+    with pytest.raises(Invalid, match=f"{dbmod.ENV_VAR}: the directory"):
+        resolve_url(None)
+    assert not (tmp_path / "typo").exists()
     url = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
     assert resolve_url(url) == url
     for bad, words in [

@@ -562,8 +562,8 @@ DbOption = Annotated[
     str | None,
     typer.Option(
         "--db",
-        help="Database URL or SQLite file (default: $EXOGAIT_DATABASE_URL, else "
-        "~/.local/share/exogait/exogait.sqlite3).",
+        help="Database URL or SQLite file, in an existing directory (default: "
+        "$EXOGAIT_DATABASE_URL, else ~/.local/share/exogait/exogait.sqlite3).",
     ),
 ]
 
@@ -574,12 +574,15 @@ def open_db(db: str | None):
 
     from exogait.sessions import SessionsError, open_database
 
+    # Without --db the URL came from EXOGAIT_DATABASE_URL (which the message names) or is the
+    # default: blaming --db would send the user to an option they did not give.
+    where = "--db: " if db is not None else ""
     try:
         return open_database(db)
     except SessionsError as exc:
-        fail(f"--db: {exc}")
+        fail(f"{where}{exc}")
     except OperationalError as exc:
-        fail(f"--db: cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
+        fail(f"{where}cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
 
 
 USER_OPTION_OF = {"name": "NAME", "role": "--role"}

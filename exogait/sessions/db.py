@@ -4,6 +4,8 @@ URL (``resolve_url``): the explicit argument, else the environment variable
 ``EXOGAIT_DATABASE_URL``, else the SQLite file ``~/.local/share/exogait/exogait.sqlite3``
 (its directory is created). A value without ``://`` is a path to a SQLite file. Only SQLite
 files and PostgreSQL are supported; ``postgresql://`` and ``postgres://`` mean psycopg 3.
+The directory of a SQLite file given by the argument or the variable must exist: creating it
+would turn a mistyped path into a new, empty database.
 
 SQLite connections run in WAL mode with ``foreign_keys=ON``, ``synchronous=FULL`` and a 30 s
 busy timeout; write transactions start with ``BEGIN IMMEDIATE`` so that concurrent writers wait
@@ -57,8 +59,7 @@ def resolve_url(url: str | None = None) -> str:
 
 def _normalise(raw: str, *, source: str) -> str:
     if "://" not in raw:  # a path to a SQLite file
-        path = Path(raw).expanduser().resolve()
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = _sqlite_file(Path(raw).expanduser().resolve(), source)
         return URL.create("sqlite", database=str(path)).render_as_string(hide_password=False)
     if raw.startswith("postgres://"):
         raw = "postgresql://" + raw.removeprefix("postgres://")
@@ -79,11 +80,17 @@ def _normalise(raw: str, *, source: str) -> str:
         path = Path(parsed.database).expanduser()
         if not path.is_absolute():
             path = path.resolve()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        parsed = parsed.set(drivername="sqlite", database=str(path))
+        parsed = parsed.set(drivername="sqlite", database=str(_sqlite_file(path, source)))
     else:
         raise Invalid(f"{source}: only sqlite and postgresql are supported, got {backend!r}")
     return parsed.render_as_string(hide_password=False)
+
+
+def _sqlite_file(path: Path, source: str) -> Path:
+    """``path``, if its directory exists; SQLite creates the file, never the directory."""
+    if not path.parent.is_dir():
+        raise Invalid(f"{source}: the directory {path.parent} of the SQLite file does not exist")
+    return path
 
 
 def make_engine(url: str | None = None) -> Engine:
