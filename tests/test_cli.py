@@ -29,6 +29,25 @@ def test_help_lists_commands() -> None:
     assert "goal" in out.stdout
 
 
+@pytest.mark.parametrize("group", [[], ["bench"], ["users"]])
+def test_help_lists_each_command_with_a_whole_sentence(group: list[str]) -> None:
+    out = run(*group, "--help")
+    lines = out.stdout.split("Commands:\n")[1].strip().splitlines()
+    assert len(lines) >= 4
+    for line in lines:
+        command, summary = line.split(maxsplit=1)
+        if command == "serve":  # the serve command is being changed elsewhere: not judged here
+            continue
+        # Click cuts a summary at its first full stop ("Fig. 6") or past ~60 characters ("...").
+        assert summary.endswith(".") and not summary.endswith("..."), line
+
+
+def test_weights_default_reads_as_a_third_each() -> None:
+    for command in ("episode", "learn"):
+        text = " ".join(run(command, "--help").stdout.split())
+        assert "[default: (1/3 each)]" in text and "0.333" not in text
+
+
 def test_goal_json() -> None:
     out = run("goal", "--k", "1.53", "--t", "0.13", "--z-com", "0.9", "--slope", "12", "--json")
     assert out.returncode == 0, out.stderr

@@ -50,7 +50,7 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 bench_app = typer.Typer(
-    help="Benchmarks: print speed figures against a baseline measured in the same run.",
+    help="Speed benchmarks, each against a baseline from the same run.",
     no_args_is_help=True,
 )
 app.add_typer(bench_app, name="bench")
@@ -746,11 +746,15 @@ def reproduce(
         Path, typer.Option("--out", help="Directory for report.md, the CSVs and the PNGs.")
     ] = Path("reproduction"),
     quick: Annotated[
-        bool, typer.Option("--quick", help="Every table, smaller: a few minutes.")
+        bool, typer.Option("--quick", help="Every table, smaller: under a minute.")
     ] = False,
     workers: Workers = None,
 ) -> None:
-    """Reproduce the paper's Table 2, Fig. 6, Fig. 7 and Table 3 and a cost landscape."""
+    """Reproduce the paper's tables and figures, ours beside them.
+
+    Table 2 / Fig. 6, Fig. 7, Table 3 and a cost landscape: CSVs, PNGs and report.md, with
+    a verdict per claim computed from the CSVs.
+    """
     from exogait.server.reproduce import reproduce as run_reproduce
 
     check_workers(workers)
@@ -773,7 +777,10 @@ def bench_episode(
     ] = 10,
     repeats: Annotated[int, typer.Option("--repeats", help="Episodes to time.")] = 3,
 ) -> None:
-    """Episode speed: simulated s per wall s, and runner steps/s against raw mj_step."""
+    """Episode speed: real-time factor, and against raw mj_step.
+
+    Simulated s per wall s, and the runner's steps/s against raw mj_step.
+    """
     from exogait.server.bench import bench_episode as run_bench
 
     if repeats < 1:
@@ -798,7 +805,10 @@ def bench_learn(
     k0: Annotated[float, typer.Option("--k0", help="Starting k.")] = 2.0,
     t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")] = 0.1,
 ) -> None:
-    """Wall time of the paper's learning job (20 updates x (5 + 1) episodes, N = 6)."""
+    """Wall time and parallel efficiency of the paper's learning job.
+
+    20 updates x (5 + 1) episodes of N = 6 steps.
+    """
     from exogait.models.learning import LearnSpec
     from exogait.server.bench import bench_learn as run_bench
     from exogait.server.runner import default_workers
@@ -819,7 +829,11 @@ def bench_web(
     changes: Annotated[int, typer.Option("--changes", help="Slider changes timed.")] = 10,
     browsers: Annotated[int, typer.Option("--browsers", help="Browsers at once.")] = 5,
 ) -> None:
-    """Live view: slider change to first frame, and pose updates/s to 1 and N browsers."""
+    """Live view: time to first frame, and pose updates per second.
+
+    From a slider change to the first frame of the new motion, and pose updates/s to 1 and
+    N browsers.
+    """
     from exogait.web.bench import bench_web as run_bench
 
     if not 0 < seconds <= 600:
