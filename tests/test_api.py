@@ -479,7 +479,7 @@ BAD_REQUESTS = [
     ("patch", "/patients/{pid}", {"code": None}, "code"),  # only a segment length clears
     ("patch", "/patients/{pid}", {"thigh_length_m": 0.69}, "thigh_length_m"),  # storage layer
     ("patch", "/patients/{pid}", {}, ""),
-    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [0, 0]}, ""),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [0, 0]}, "sigma"),
 ]
 
 

@@ -1,6 +1,8 @@
 """The ``exogait`` console script, run as a real subprocess."""
 
 import json
+import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -10,14 +12,38 @@ import pytest
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 
 
-def run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([EXOGAIT, *args], capture_output=True, text=True, timeout=120)
+def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    """The console script; ``env`` adds to (does not replace) this process's environment."""
+    return subprocess.run(
+        [EXOGAIT, *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=None if env is None else {**os.environ, **env},
+    )
 
 
 def test_help_lists_commands() -> None:
     out = run("--help")
     assert out.returncode == 0
     assert "goal" in out.stdout
+
+
+@pytest.mark.parametrize("group", [[], ["bench"], ["users"]])
+def test_help_lists_each_command_with_a_whole_sentence(group: list[str]) -> None:
+    out = run(*group, "--help")
+    lines = out.stdout.split("Commands:\n")[1].strip().splitlines()
+    assert len(lines) >= 4
+    for line in lines:
+        command, summary = line.split(maxsplit=1)
+        # Click cuts a summary at its first full stop ("Fig. 6") or past ~60 characters ("...").
+        assert summary.endswith(".") and not summary.endswith("..."), line
+
+
+def test_weights_default_reads_as_a_third_each() -> None:
+    for command in ("episode", "learn"):
+        text = " ".join(run(command, "--help").stdout.split())
+        assert "[default: (1/3 each)]" in text and "0.333" not in text
 
 
 def test_goal_json() -> None:
@@ -31,16 +57,20 @@ def test_goal_json() -> None:
 @pytest.mark.parametrize(
     ("args", "option"),
     [
-        (["--k", "nan", "--t", "0.1", "--z-com", "0.9"], "k"),
+        (["--k", "nan", "--t", "0.1", "--z-com", "0.9"], "--k"),
         (["--k", "1", "--t", "0.1", "--z-com", "0.9", "--slope", "30"], "--slope"),
         (["--k", "1", "--t", "0.1", "--z-com", "-1"], "--z-com"),
+        (["--k", "1.53", "--t", "0.13", "--z-com", "90"], "--z-com"),  # centimetres
+        (["--k", "1.53", "--t", "0.13", "--z-com", "0.1"], "--z-com"),
+        (["--k", "1e308", "--t", "1e308", "--z-com", "1e-300"], "--k"),  # g overflowed
+        (["--k", "1.5", "--t", "0.6", "--z-com", "0.9"], "--t"),
     ],
 )
 def test_goal_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
     out = run("goal", *args)
     assert out.returncode == 2
     assert "Traceback" not in out.stderr
-    assert option in out.stderr
+    assert out.stderr.startswith(f"error: {option}"), out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
 
 
@@ -65,6 +95,25 @@ def test_episode_table_and_json() -> None:
         (["--patient-height", "0.5"], "--patient-height"),
         (["--weights", "1,1"], "--weights"),
         (["--weights", "-1,1,1"], "--weights"),
+        (["--weights", "101,1,1"], "--weights"),
+        # The API's bounds (server/schemas.py), from models/limits.py and pi2.py:
+        (["--steps", "100000"], "--steps"),
+        (["--steps", "13"], "--steps"),
+        (["--fixed-step", "5"], "--fixed-step"),
+        (["--fixed-step", "0"], "--fixed-step"),
+        (["--fixed-step", "-0.1"], "--fixed-step"),
+        (["--k", "9"], "--k"),
+        (["--k", "0.4"], "--k"),
+        (["--t", "0.6"], "--t"),
+        (["--crutch-jitter", "1000"], "--crutch-jitter"),
+        (["--crutch-jitter", "0.001", "--seed", "-1"], "--seed"),
+        (["--crutch-jitter", "0.001", "--seed", str(2**31)], "--seed"),
+        # Options that would change nothing:
+        (["--with-motion"], "--with-motion"),
+        (["--fixed-step", "0.12", "--k", "1.53"], "--k"),
+        (["--fixed-step", "0.12", "--t", "0.13"], "--t"),
+        (["--seed", "3"], "--seed"),
+        (["--seed", "3", "--crutch-jitter", "0"], "--seed"),
     ],
 )
 def test_episode_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
@@ -109,6 +158,18 @@ def test_model_writes_mjcf_that_mujoco_loads(tmp_path: Path) -> None:
         (["--k0", "9"], "--k0"),
         (["--t0", "0.9"], "--t0"),
         (["--workers", "0"], "--workers"),
+        (["--workers", "1000"], "--workers"),
+        # The API's bounds (server/schemas.py), from models/limits.py:
+        (["--updates", "51"], "--updates"),
+        (["--rollouts", "11"], "--rollouts"),
+        (["--steps", "13"], "--steps"),
+        (["--lambda", "11"], "--lambda"),
+        (["--seed", str(2**31)], "--seed"),
+        (["--seed", "-1"], "--seed"),
+        (["--sigma", "1e9,1e9"], "--sigma"),
+        (["--sigma", "nan,0.1"], "--sigma"),
+        (["--sigma", "0,0"], "--sigma"),  # no exploration: nothing to learn from
+        (["--weights", "0,0,0"], "--weights"),
     ],
 )
 def test_learn_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
@@ -165,3 +226,154 @@ def test_reproduce_bad_input(tmp_path: Path) -> None:
         assert out.returncode == 2, out.stderr
         assert out.stderr.startswith(f"error: {option}"), out.stderr
         assert len(out.stderr.strip().splitlines()) == 1
+
+
+def strict_json(text: str) -> object:
+    """JSON as the standard has it: NaN and Infinity (which json.dumps writes) are errors."""
+
+    def reject(constant: str) -> None:
+        raise ValueError(f"not JSON: {constant}")
+
+    return json.loads(text, parse_constant=reject)
+
+
+@pytest.mark.parametrize("command", ["episode", "learn"])
+def test_weights_are_capped_as_the_api_caps_them(command: str) -> None:
+    from exogait.models.limits import MAX_WEIGHT
+
+    args = ["--k0", "2", "--t0", "0.1"] if command == "learn" else ["--steps", "1"]
+    out = run(command, *args, "--weights", "1e308,1e308,1e308", "--json")
+    assert out.returncode == 2, out.stdout
+    assert out.stderr.startswith("error: --weights"), out.stderr
+    assert f"{MAX_WEIGHT:g}" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    out = run("episode", "--steps", "1", "--weights", f"{MAX_WEIGHT:g},0,{MAX_WEIGHT:g}", "--json")
+    assert out.returncode == 0, out.stderr
+    assert strict_json(out.stdout)["m"] in (0, 1)
+
+
+def test_json_output_never_holds_nan_or_infinity() -> None:
+    from exogait.server.cli import json_text
+
+    text = json_text({"a": math.nan, "b": [1.0, -math.inf, {"c": math.inf}], "d": 2.5})
+    assert strict_json(text) == {"a": None, "b": [1.0, None, {"c": None}], "d": 2.5}
+    # A real episode that falls in its first step has no stable step to average over.
+    out = run("episode", "--k", "1.23", "--t", "-0.2", "--steps", "2", "--json")
+    assert out.returncode == 0, out.stderr
+    data = strict_json(out.stdout)
+    assert data["m"] == 0 and data["mean_crutch_load_n"] is None
+
+
+def test_learn_checks_out_before_the_job(tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    job = ["--k0", "2", "--t0", "0.1", "--steps", "1", "--rollouts", "2", "--updates", "1"]
+    for bad, named in (
+        (Path("/nonexistent/dir/h.csv"), "/nonexistent/dir"),
+        (afile / "h.csv", str(afile)),
+        (tmp_path, str(tmp_path)),
+    ):
+        out = run("learn", *job, "--workers", "1", "--out", str(bad))
+        assert out.returncode == 2
+        # One line and nothing else: no "update 0: ..." progress, so the job never started.
+        assert out.stderr.startswith("error: --out: cannot write"), out.stderr
+        assert named in out.stderr and len(out.stderr.strip().splitlines()) == 1
+        assert out.stdout == ""
+    out = run("model", "--xml", "/nonexistent/dir/heha.xml")
+    assert out.returncode == 2 and out.stderr.startswith("error: --xml: cannot write /nonexistent")
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_reproduce_checks_every_output_before_any_work(tmp_path: Path) -> None:
+    (tmp_path / "report.md").mkdir()  # the report, written last, could not be
+    for out_dir, named in (("/proc", "/proc"), (str(tmp_path), "report.md")):
+        out = run("reproduce", "--quick", "--workers", "1", "--out", out_dir)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.startswith("error: --out: "), out.stderr
+        assert named in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["report.md"]  # no probe file left behind
+
+
+def test_episode_options_that_change_something_are_taken() -> None:
+    out = run("episode", "--steps", "1", "--json", "--with-motion")
+    assert out.returncode == 0, out.stderr
+    motion = strict_json(out.stdout)["motion"]
+    assert len(motion["t"]) == len(motion["qpos"]) > 10
+    # The seed changes the jittered crutch placements, hence the episode.
+    walks = [
+        strict_json(
+            run(
+                "episode", "--steps", "1", "--json", "--crutch-jitter", "0.01", "--seed", seed
+            ).stdout
+        )
+        for seed in ("1", "2")
+    ]
+    assert walks[0]["steps"][0]["crutch_load_n"] != walks[1]["steps"][0]["crutch_load_n"]
+    out = run("episode", "--steps", "1", "--fixed-step", "0.6", "--json")  # the bound itself
+    assert out.returncode == 0, out.stderr
+
+
+def test_users_token_list_and_revoke(tmp_path: Path) -> None:
+    from exogait.sessions import open_database, users
+
+    db = ["--db", str(tmp_path / "users.sqlite3")]
+
+    def user(*args: str, code: int = 0) -> list[str]:
+        out = run("users", *args, *db)
+        assert out.returncode == code, out.stderr
+        return out.stdout.strip().splitlines() if code == 0 else [out.stderr.strip()]
+
+    assert user("list") == [
+        "no users yet; create one with: exogait users add NAME --role clinician"
+    ]
+    first = user("add", "alice")[-1]
+    user("add", "root", "--role", "admin")
+    listing = user("list")
+    assert [line.split() for line in listing] == [
+        ["name", "role", "token"],
+        ["alice", "clinician", "active"],
+        ["root", "admin", "active"],
+    ]
+    assert user("revoke", "alice") == ["revoked the token of 'alice'"]
+    again = user("revoke", "alice")  # says so, and is no error: the token is revoked
+    assert len(again) == 1 and "already revoked" in again[0] and "nothing changed" in again[0]
+    listing = user("list")
+    assert listing[1].split()[:3] == ["alice", "clinician", "revoked"] and "active" in listing[2]
+    assert first not in "\n".join(listing)  # never a token (nor its hash)
+
+    assert user("add", "alice", code=2)[0].startswith("error: a user named 'alice' already exists")
+    reenabled = user("token", "alice")
+    assert reenabled[0].startswith("re-enabled clinician 'alice', revoked since ")
+    second = reenabled[-1]
+    newest = user("token", "alice")
+    assert "the old one no longer works" in newest[0]
+    assert "active" in user("list")[1]
+    with open_database(db[1]) as database:
+        assert users.authenticate(database, first) is None
+        assert users.authenticate(database, second) is None
+        assert users.authenticate(database, newest[-1]).name == "alice"
+
+    for args, message in (
+        (["token", "nobody"], "error: no user named 'nobody'"),
+        (["revoke", "nobody"], "error: no user named 'nobody'"),
+        (["add", "bob", "--role", "superuser"], "error: --role: role must be one of"),
+        (["add", "b b"], "error: NAME: name must be"),
+    ):
+        (line,) = user(*args, code=2)
+        assert line.startswith(message), line
+
+
+def test_a_mistyped_database_path_is_an_error_not_a_new_database(tmp_path: Path) -> None:
+    missing = tmp_path / "typo" / "x.sqlite3"
+    out = run("users", "list", "--db", str(missing))
+    assert out.returncode == 2
+    assert out.stderr.startswith("error: --db: "), out.stderr
+    assert f"directory {missing.parent} " in out.stderr and "does not exist" in out.stderr
+    # From the environment, the message names the variable, not an option that was not given.
+    out = run("users", "list", env={"EXOGAIT_DATABASE_URL": f"sqlite:///{missing}"})
+    assert out.returncode == 2
+    assert out.stderr.startswith("error: EXOGAIT_DATABASE_URL: the directory"), out.stderr
+    assert not missing.parent.exists()
+    # The built-in default is the one path whose directory is created.
+    out = run("users", "list", env={"HOME": str(tmp_path), "EXOGAIT_DATABASE_URL": ""})
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / ".local/share/exogait/exogait.sqlite3").is_file()

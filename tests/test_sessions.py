@@ -139,9 +139,18 @@ def test_resolve_url(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     assert default.parent.is_dir()
     monkeypatch.setenv(dbmod.ENV_VAR, "postgres://u@127.0.0.1:5432/clinic")
     assert resolve_url(None) == "postgresql+psycopg://u@127.0.0.1:5432/clinic"
+    (tmp_path / "other").mkdir()
     explicit = tmp_path / "other/x.sqlite3"
     assert resolve_url(str(explicit)) == f"sqlite:///{explicit}"  # the argument wins
-    assert (tmp_path / "other").is_dir()
+    # A SQLite file given by hand needs its directory: a typo must not make a fresh database.
+    missing = tmp_path / "typo/x.sqlite3"
+    for given in (str(missing), f"sqlite:///{missing}"):
+        with pytest.raises(Invalid, match=f"directory {tmp_path / 'typo'} .* does not exist"):
+            resolve_url(given)
+    monkeypatch.setenv(dbmod.ENV_VAR, str(missing))
+    with pytest.raises(Invalid, match=f"{dbmod.ENV_VAR}: the directory"):
+        resolve_url(None)
+    assert not (tmp_path / "typo").exists()
     url = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
     assert resolve_url(url) == url
     for bad, words in [
@@ -672,10 +681,11 @@ def test_bad_input_raises_clear_errors(db: Database) -> None:
         profiles.create_version(
             db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=(0, 0, 0), gait={}
         )
-    with pytest.raises(Invalid, match="w2 must be >= 0"):
-        profiles.create_version(
-            db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=(1, -1, 0), gait={}
-        )
+    for weights in [(1, -1, 0), (1, 100.5, 0)]:  # each weight in [0, MAX_WEIGHT], as the API
+        with pytest.raises(Invalid, match=r"w2 must be in \[0.0, 100.0\]"):
+            profiles.create_version(
+                db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=weights, gait={}
+            )
     with pytest.raises(Invalid, match="n_steps"):
         profiles.create_version(
             db,

@@ -7,9 +7,13 @@ show a traceback.
 from __future__ import annotations
 
 import json
+import math
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -19,7 +23,23 @@ from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
 from exogait.models.heha import to_xml
 from exogait.models.learning import Learner
+from exogait.models.limits import (
+    MAX_CRUTCH_JITTER_M,
+    MAX_EPISODE_STEPS,
+    MAX_FIXED_STEP_M,
+    MAX_LAMBDA,
+    MAX_SEED,
+    MAX_SIGMA,
+    MAX_UPDATES,
+    MAX_WEIGHT,
+    ROLLOUTS_RANGE,
+    Z_COM_RANGE_M,
+)
 from exogait.models.patient import Patient, Terrain
+from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+
+if TYPE_CHECKING:
+    from exogait.sessions import Database
 
 app = typer.Typer(
     name="exogait",
@@ -30,7 +50,7 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 bench_app = typer.Typer(
-    help="Benchmarks: print speed figures against a baseline measured in the same run.",
+    help="Speed benchmarks, each against a baseline from the same run.",
     no_args_is_help=True,
 )
 app.add_typer(bench_app, name="bench")
@@ -68,13 +88,87 @@ def fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
-def fail_on(exc: ValueError) -> None:
-    """Report a science-layer ValueError under the name of the option that caused it."""
+def fail_on(exc: Exception, option_of: dict[str, str] = OPTION_OF) -> None:
+    """Report an error of the science (or storage) layer, whose message starts with the name
+    of the argument at fault, under the name of the option that set it."""
     text = str(exc)
     match = re.match(r"^(\w+)", text)
-    if match and match.group(1) in OPTION_OF:
-        text = f"{OPTION_OF[match.group(1)]}: {text}"
+    if match and match.group(1) in option_of:
+        text = f"{option_of[match.group(1)]}: {text}"
     fail(text)
+
+
+def within(
+    option: str, value: float, low: float, high: float, *, low_open: bool = False, note: str = ""
+) -> None:
+    """Fail unless ``value`` is in [low, high] (in (low, high] with ``low_open``); NaN fails."""
+    above = value > low if low_open else value >= low
+    if not (above and value <= high):
+        fail(f"{option} must be in {'(' if low_open else '['}{low}, {high}], got {value}{note}")
+
+
+def given(ctx: typer.Context, name: str) -> bool:
+    """Whether the parameter ``name`` was typed on the command line rather than defaulted."""
+    # By name: Typer ships its own copy of click, whose ParameterSource is not click's.
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name == "COMMANDLINE"
+
+
+KT_LIMITS: tuple[str, ...] = tuple(
+    f"[{lo}, {hi}]" for lo, hi in zip(DEFAULT_KT_LOW, DEFAULT_KT_HIGH, strict=True)
+)
+"""The PI^2 limits of k and of t as text, for help lines."""
+
+
+def check_kt(k: float, t: float) -> None:
+    """--k and --t within the PI^2 limits, as the API keeps them."""
+    within("--k", k, DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0])
+    within("--t", t, DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1])
+
+
+def check_workers(workers: int | None) -> None:
+    """--workers: 1 to the cores this process may use; more would only share those cores."""
+    if workers is not None:
+        from exogait.server.runner import default_workers
+
+        within("--workers", workers, 1, default_workers(), note=" (the cores this process has)")
+
+
+def parse_weights(text: str | None) -> CostWeights:
+    """``--weights w1,w2,w3`` (1/3 each when not given); a ValueError names w1, w2 or w3."""
+    return CostWeights() if text is None else CostWeights.parse(text)
+
+
+def cannot_write(option: str, path: Path, exc: OSError) -> None:
+    """Fail with the OSError met writing ``path`` (or its directory: ``exc.filename``)."""
+    fail(f"{option}: cannot write {exc.filename or path}: {exc.strerror or exc}")
+
+
+def check_output(option: str, path: Path) -> None:
+    """Fail now, before the work, if the output file ``path`` cannot be written."""
+    from exogait.server.outputs import check_file
+
+    try:
+        check_file(path)
+    except OSError as exc:
+        cannot_write(option, path, exc)
+
+
+def finite_or_none(value: object) -> object:
+    """``value`` with every float that is not finite replaced by None, in nested dicts and lists."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: finite_or_none(v) for key, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_or_none(v) for v in value]
+    return value
+
+
+def json_text(value: object) -> str:
+    """Strict JSON for ``--json``: NaN and Infinity are not JSON (json.dumps writes them
+    anyway), so a number that is not finite, such as a mean over no stable step, is null."""
+    return json.dumps(finite_or_none(value), allow_nan=False)
 
 
 def version_callback(value: bool) -> None:
@@ -95,19 +189,32 @@ def root(
 
 @app.command()
 def goal(
-    k: Annotated[float, typer.Option(help="Gait parameter k of eq. (1).")],
-    t: Annotated[float, typer.Option(help="Gait parameter t of eq. (1), metres.")],
-    z_com: Annotated[float, typer.Option(help="CoM height above the stance ankle, metres.")],
+    k: Annotated[float, typer.Option(help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")],
+    t: Annotated[
+        float, typer.Option(help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}.")
+    ],
+    z_com: Annotated[
+        float,
+        typer.Option(
+            help=f"CoM height above the stance ankle, metres "
+            f"({Z_COM_RANGE_M[0]}-{Z_COM_RANGE_M[1]})."
+        ),
+    ],
     slope: Annotated[float, typer.Option(help="Uphill slope, degrees (0-20).")] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
 ) -> None:
-    """Swing-ankle goal (g, h) from [k, t], the CoM height and the slope, eq. (1)-(2)."""
+    """Swing-ankle goal (g, h) from [k, t], CoM height and slope.
+
+    Eq. (1)-(2), with k and t within the PI^2 limits, as for an episode.
+    """
+    check_kt(k, t)
+    within("--z-com", z_com, *Z_COM_RANGE_M, note=" (metres, not centimetres)")
     try:
         result = gait.swing_goal(k, t, z_com, slope)
     except ValueError as exc:
         fail_on(exc)
     if as_json:
-        typer.echo(json.dumps({"g_m": result.g_m, "h_m": result.h_m}))
+        typer.echo(json_text({"g_m": result.g_m, "h_m": result.h_m}))
     else:
         typer.echo(f"g = {result.g_m:.4f} m   h = {result.h_m:.4f} m")
 
@@ -115,6 +222,17 @@ def goal(
 PatientMass = Annotated[float, typer.Option("--patient-mass", help="Patient mass, kg.")]
 PatientHeight = Annotated[float, typer.Option("--patient-height", help="Patient height, m.")]
 Slope = Annotated[float, typer.Option("--slope", help="Uphill slope, degrees (0-20).")]
+Weights = Annotated[
+    str | None,
+    typer.Option(
+        "--weights",
+        help=f"Cost weights w1,w2,w3 of eq. (7), each 0-{MAX_WEIGHT:g}.",
+        show_default="1/3 each",
+    ),
+]
+Workers = Annotated[
+    int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
+]
 
 
 @app.command()
@@ -130,12 +248,11 @@ def model(
         terrain = Terrain(slope_deg=slope)
     except ValueError as exc:
         fail_on(exc)
-    if xml.is_dir():
-        fail(f"--xml: {xml} is a directory")
+    check_output("--xml", xml)
     try:
         xml.write_text(to_xml(patient, terrain))
     except OSError as exc:
-        fail(f"--xml: cannot write {xml}: {exc.strerror}")
+        cannot_write("--xml", xml, exc)
     typer.echo(f"wrote {xml} ({patient_mass:g} kg, {patient_height:g} m, slope {slope:g} deg)")
 
 
@@ -163,32 +280,68 @@ def print_episode(result: EpisodeResult) -> None:
 
 @app.command()
 def episode(
-    k: Annotated[float, typer.Option("--k", help="Gait parameter k of eq. (1).")] = 1.53,
-    t: Annotated[float, typer.Option("--t", help="Gait parameter t of eq. (1), metres.")] = 0.13,
+    ctx: typer.Context,
+    k: Annotated[
+        float, typer.Option("--k", help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")
+    ] = 1.53,
+    t: Annotated[
+        float,
+        typer.Option("--t", help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}."),
+    ] = 0.13,
     slope: Slope = 12.0,
-    steps: Annotated[int, typer.Option("--steps", help="Steps N of the episode.")] = 6,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps N of the episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 6,
     fixed_step: Annotated[
         float | None,
-        typer.Option("--fixed-step", help="Fixed step length g in metres (the baseline)."),
+        typer.Option(
+            "--fixed-step",
+            help=f"Walk the baseline instead: a fixed step length g, metres, up to "
+            f"{MAX_FIXED_STEP_M} (takes no --k, --t).",
+        ),
     ] = None,
     patient_mass: PatientMass = 75.0,
     patient_height: PatientHeight = 1.75,
-    weights: Annotated[
-        str, typer.Option("--weights", help="Cost weights w1,w2,w3 of eq. (7).")
-    ] = "0.3333333333333333,0.3333333333333333,0.3333333333333333",
+    weights: Weights = None,
     paper_cost: Annotated[
         bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")
     ] = False,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the crutch-placement jitter.")] = 0,
+    seed: Annotated[
+        int,
+        typer.Option("--seed", help="Seed of the crutch-placement jitter (needs --crutch-jitter)."),
+    ] = 0,
     crutch_jitter: Annotated[
-        float, typer.Option("--crutch-jitter", help="Pilot's crutch placement jitter, m (SD).")
+        float,
+        typer.Option(
+            "--crutch-jitter",
+            help=f"Pilot's crutch placement jitter, m (SD), up to {MAX_CRUTCH_JITTER_M}.",
+        ),
     ] = 0.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print every metric as JSON.")] = False,
     with_motion: Annotated[
         bool, typer.Option("--with-motion", help="With --json: include the recorded motion.")
     ] = False,
 ) -> None:
-    """Walk one episode by physics and print its per-step metrics and cost (eq. 7)."""
+    """Walk one episode by physics; print its metrics and cost.
+
+    Per step and for the episode, with the cost of eq. (7). An option that would change
+    nothing is an error: --k or --t with --fixed-step, --with-motion without --json, --seed
+    without --crutch-jitter.
+    """
+    if fixed_step is not None:
+        for option in ("k", "t"):
+            if given(ctx, option):
+                fail(f"--{option}: a --fixed-step episode has no k or t; give one or the other")
+    if with_motion and not as_json:
+        fail("--with-motion: the motion is printed only with --json")
+    if given(ctx, "seed") and crutch_jitter == 0.0:
+        fail("--seed: it seeds the crutch-placement jitter, which is off without --crutch-jitter")
+    check_kt(k, t)
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
+    if fixed_step is not None:
+        within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
+    within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
+    within("--seed", seed, 0, MAX_SEED)
     try:
         spec = EpisodeSpec(
             k=k,
@@ -197,7 +350,7 @@ def episode(
             n_steps=steps,
             fixed_step_m=fixed_step,
             patient=Patient(mass_kg=patient_mass, height_m=patient_height),
-            weights=CostWeights.parse(weights),
+            weights=parse_weights(weights),
             cost_form="paper" if paper_cost else "normalised",
             seed=seed,
             crutch_jitter_m=crutch_jitter,
@@ -215,7 +368,7 @@ def episode(
                 "phase": result.motion.phase.tolist(),
                 "step": result.motion.step.tolist(),
             }
-        typer.echo(json.dumps(out))
+        typer.echo(json_text(out))
     else:
         print_episode(result)
 
@@ -272,38 +425,57 @@ def learn(
     k0: Annotated[float, typer.Option("--k0", help="Starting k.")],
     t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")],
     slope: Slope = 12.0,
-    steps: Annotated[int, typer.Option("--steps", help="Steps N per episode.")] = 6,
-    rollouts: Annotated[int, typer.Option("--rollouts", help="Rollouts K per update.")] = 5,
-    updates: Annotated[int, typer.Option("--updates", help="Most updates.")] = 20,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps N per episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 6,
+    rollouts: Annotated[
+        int,
+        typer.Option(
+            "--rollouts", help=f"Rollouts K per update, {ROLLOUTS_RANGE[0]}-{ROLLOUTS_RANGE[1]}."
+        ),
+    ] = 5,
+    updates: Annotated[int, typer.Option("--updates", help=f"Most updates, 1-{MAX_UPDATES}.")] = 20,
     sigma: Annotated[
         str,
         typer.Option(
             "--sigma",
-            help="Exploration SD for k,t (decays 0.85 per update once a gait walks a step).",
+            help=f"Exploration SD for k,t, each 0-{MAX_SIGMA:g}, not both 0 (decays 0.85 per "
+            "update once a gait walks a step).",
         ),
     ] = "0.25,0.09",
-    lam: Annotated[float, typer.Option("--lambda", help="PI^2 temperature, eq. (10).")] = 0.1,
-    weights: Annotated[
-        str, typer.Option("--weights", help="Cost weights w1,w2,w3 of eq. (7).")
-    ] = "0.3333333333333333,0.3333333333333333,0.3333333333333333",
+    lam: Annotated[
+        float,
+        typer.Option("--lambda", help=f"PI^2 temperature of eq. (10), up to {MAX_LAMBDA:g}."),
+    ] = 0.1,
+    weights: Weights = None,
     patient_mass: PatientMass = 75.0,
     patient_height: PatientHeight = 1.75,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the PI^2 exploration.")] = 0,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
-    ] = None,
+    workers: Workers = None,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the full history as JSON.")
     ] = False,
     out: Annotated[Path | None, typer.Option("--out", help="Write the history as CSV.")] = None,
 ) -> None:
-    """Learn [k, t] by PI^2 over episodes (Table 1); the evaluation episode of every update."""
+    """Learn [k, t] by PI^2 over episodes (the paper's Table 1).
+
+    Prints the evaluation episode of every update and the result, the best evaluated gait.
+    """
     import csv
     import sys
 
     from exogait.models.learning import LearnSpec
     from exogait.server.runner import EpisodePool, LearningJob
 
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
+    within("--rollouts", rollouts, *ROLLOUTS_RANGE)
+    within("--updates", updates, 1, MAX_UPDATES)
+    sigmas = parse_pair("--sigma", sigma)
+    for value in sigmas:
+        within("--sigma", value, 0.0, MAX_SIGMA, note=" (each of k and t)")
+    within("--lambda", lam, 0.0, MAX_LAMBDA, low_open=True)
+    within("--seed", seed, 0, MAX_SEED)
+    check_workers(workers)
     try:
         spec = LearnSpec(
             k0=k0,
@@ -312,17 +484,17 @@ def learn(
             n_steps=steps,
             n_rollouts=rollouts,
             n_updates=updates,
-            sigma=parse_pair("--sigma", sigma),
+            sigma=sigmas,
             lam=lam,
-            weights=CostWeights.parse(weights),
+            weights=parse_weights(weights),
             patient=Patient(mass_kg=patient_mass, height_m=patient_height),
             seed=seed,
         )
         pool = EpisodePool(workers)
     except ValueError as exc:
         fail_on(exc)
-    if out is not None and out.is_dir():
-        fail(f"--out: {out} is a directory")
+    if out is not None:
+        check_output("--out", out)
     show_bar = sys.stderr.isatty() and not as_json
     with (
         pool,
@@ -343,14 +515,8 @@ def learn(
 
         learner = LearningJob(spec, pool, on_update=progress).run()
     rows = history_rows(learner)
-    if out is not None:
-        try:
-            with out.open("w", newline="") as f:
-                writer = csv.writer(f)
-                writer.writerow(HISTORY_COLUMNS)
-                writer.writerows(rows)
-        except OSError as exc:
-            fail(f"--out: cannot write {out}: {exc.strerror}")
+    # The results go to stdout first: should the CSV fail after all (a disk filled up during
+    # the job), the job is not lost with it.
     if as_json:
         payload = {
             "spec": spec.to_dict(),
@@ -359,8 +525,21 @@ def learn(
             "result_update": learner.result.index,
             "history": [u.to_dict() for u in learner.history],
         }
-        typer.echo(json.dumps(payload))
-        return
+        typer.echo(json_text(payload))
+    else:
+        print_history(learner, rows, steps)
+    if out is not None:
+        try:
+            with out.open("w", newline="") as f:
+                writer = csv.writer(f)
+                writer.writerow(HISTORY_COLUMNS)
+                writer.writerows(rows)
+        except OSError as exc:
+            cannot_write("--out", out, exc)
+
+
+def print_history(learner: Learner, rows: list[tuple[object, ...]], steps: int) -> None:
+    """A readable table of a learning job's updates and its result."""
     best = learner.result
     typer.echo(f"{'update':>6} {'k':>7} {'t':>7} {'cost':>8} {'m':>3} {'crutch N':>9} {'g m':>6}")
     for r in rows:
@@ -383,8 +562,8 @@ DbOption = Annotated[
     str | None,
     typer.Option(
         "--db",
-        help="Database URL or SQLite file (default: $EXOGAIT_DATABASE_URL, else "
-        "~/.local/share/exogait/exogait.sqlite3).",
+        help="Database URL or SQLite file, in an existing directory (default: "
+        "$EXOGAIT_DATABASE_URL, else ~/.local/share/exogait/exogait.sqlite3).",
     ),
 ]
 
@@ -395,51 +574,118 @@ def open_db(db: str | None):
 
     from exogait.sessions import SessionsError, open_database
 
+    # Without --db the URL came from EXOGAIT_DATABASE_URL (which the message names) or is the
+    # default: blaming --db would send the user to an option they did not give.
+    where = "--db: " if db is not None else ""
     try:
         return open_database(db)
     except SessionsError as exc:
-        fail(f"--db: {exc}")
+        fail(f"{where}{exc}")
     except OperationalError as exc:
-        fail(f"--db: cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
+        fail(f"{where}cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
+
+
+USER_OPTION_OF = {"name": "NAME", "role": "--role"}
+"""Argument names of ``exogait.sessions.users`` and what the users commands call them."""
+
+
+@contextmanager
+def user_database(db: str | None) -> Iterator[Database]:
+    """The database of a users command, closed at the end; a storage error is one line."""
+    from exogait.sessions import SessionsError
+
+    database = open_db(db)
+    try:
+        yield database
+    except SessionsError as exc:
+        fail_on(exc, USER_OPTION_OF)
+    finally:
+        database.close()
+
+
+def utc_minute(when: datetime) -> str:
+    return f"{when.astimezone(UTC):%Y-%m-%d %H:%M} UTC"
+
+
+UserName = Annotated[str, typer.Argument(help="User name.")]
 
 
 @users_app.command("add")
 def users_add(
-    name: Annotated[str, typer.Argument(help="User name.")],
+    name: UserName,
     role: Annotated[str, typer.Option("--role", help="clinician or admin.")] = "clinician",
     db: DbOption = None,
 ) -> None:
-    """Create a user and print their API token once (only its hash is stored)."""
-    from exogait.sessions import SessionsError
+    """Create a user and print their API token once.
+
+    Only the token's hash is stored: a lost token is replaced with `exogait users token NAME`.
+    """
     from exogait.sessions import users as user_store
 
-    database = open_db(db)
-    try:
+    with user_database(db) as database:
         user, token = user_store.create_user(database, name, role)
-    except SessionsError as exc:
-        fail(str(exc))
-    finally:
-        database.close()
     typer.echo(f"created {user.role} {user.name!r}; API token (shown once, keep it safe):")
     typer.echo(token)
 
 
-@users_app.command("revoke")
-def users_revoke(
-    name: Annotated[str, typer.Argument(help="User name.")], db: DbOption = None
-) -> None:
-    """Revoke a user's API token: it stops working at once."""
-    from exogait.sessions import SessionsError
+@users_app.command("token")
+def users_token(name: UserName, db: DbOption = None) -> None:
+    """Give a user a new API token, printed once.
+
+    The old token stops working; a revoked user is enabled again with the new one.
+    """
     from exogait.sessions import users as user_store
 
-    database = open_db(db)
-    try:
-        user_store.revoke_token(database, name)
-    except SessionsError as exc:
-        fail(str(exc))
-    finally:
-        database.close()
-    typer.echo(f"revoked the token of {name!r}")
+    with user_database(db) as database:
+        # Read first only to say whether this re-enables the user: rotate_token does the same
+        # either way, so a change in between could only make the message out of date.
+        before = user_store.get_user_by_name(database, name)
+        user, token = user_store.rotate_token(database, name)
+    who, once = f"{user.role} {user.name!r}", "(shown once, keep it safe)"
+    if before is not None and before.revoked_at is not None:
+        since = utc_minute(before.revoked_at)
+        typer.echo(f"re-enabled {who}, revoked since {since}; new API token {once}:")
+    else:
+        typer.echo(f"new API token of {who} {once}; the old one no longer works:")
+    typer.echo(token)
+
+
+@users_app.command("revoke")
+def users_revoke(name: UserName, db: DbOption = None) -> None:
+    """Revoke a user's API token: it stops working at once.
+
+    Revoking a revoked user changes nothing and says so (exit code 0: the token is revoked).
+    """
+    from exogait.sessions import users as user_store
+
+    with user_database(db) as database:
+        before = user_store.get_user_by_name(database, name)
+        user = user_store.revoke_token(database, name)  # keeps the first revocation's time
+    if before is not None and before.revoked_at is not None:
+        when = utc_minute(user.revoked_at)
+        typer.echo(f"the token of {name!r} was already revoked, at {when}; nothing changed")
+    else:
+        typer.echo(f"revoked the token of {name!r}")
+
+
+@users_app.command("list")
+def users_list(db: DbOption = None) -> None:
+    """List the users: name, role, and whether their token is revoked.
+
+    Tokens are never shown (only their hashes are stored).
+    """
+    from exogait.sessions import users as user_store
+
+    with user_database(db) as database:
+        found = user_store.list_users(database)
+    if not found:
+        typer.echo("no users yet; create one with: exogait users add NAME --role clinician")
+        return
+    width = max(len("name"), *(len(u.name) for u in found))
+    typer.echo(f"{'name':<{width}}  {'role':<9}  token")
+    for u in found:
+        state = "active" if u.revoked_at is None else f"revoked {utc_minute(u.revoked_at)}"
+        typer.echo(f"{u.name:<{width}}  {u.role:<9}  {state}")
 
 
 @app.command()
@@ -465,7 +711,9 @@ def serve(
         bool, typer.Option("--no-live", help="Serve the REST API without the live view.")
     ] = False,
 ) -> None:
-    """Start the REST API, its learning-job runner and the live view (SQLite by default)."""
+    """Start the REST API, its job runner and the live view.
+
+    The database is SQLite by default (``--db`` or EXOGAIT_DATABASE_URL for another)."""
     import socket
 
     from exogait.server import serve as serving
@@ -519,15 +767,18 @@ def reproduce(
         Path, typer.Option("--out", help="Directory for report.md, the CSVs and the PNGs.")
     ] = Path("reproduction"),
     quick: Annotated[
-        bool, typer.Option("--quick", help="Every table, smaller: a few minutes.")
+        bool, typer.Option("--quick", help="Every table, smaller: under a minute.")
     ] = False,
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
-    ] = None,
+    workers: Workers = None,
 ) -> None:
-    """Reproduce the paper's Table 2, Fig. 6, Fig. 7 and Table 3 and a cost landscape."""
+    """Reproduce the paper's tables and figures, ours beside them.
+
+    Table 2 / Fig. 6, Fig. 7, Table 3 and a cost landscape: CSVs, PNGs and report.md, with
+    a verdict per claim computed from the CSVs.
+    """
     from exogait.server.reproduce import reproduce as run_reproduce
 
+    check_workers(workers)
     try:
         report = run_reproduce(
             out, quick=quick, workers=workers, progress=lambda m: typer.echo(m, err=True)
@@ -542,14 +793,20 @@ def reproduce(
 @bench_app.command("episode")
 def bench_episode(
     slope: Slope = 12.0,
-    steps: Annotated[int, typer.Option("--steps", help="Steps per episode.")] = 10,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps per episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 10,
     repeats: Annotated[int, typer.Option("--repeats", help="Episodes to time.")] = 3,
 ) -> None:
-    """Episode speed: simulated s per wall s, and runner steps/s against raw mj_step."""
+    """Episode speed: real-time factor, and against raw mj_step.
+
+    Simulated s per wall s, and the runner's steps/s against raw mj_step.
+    """
     from exogait.server.bench import bench_episode as run_bench
 
     if repeats < 1:
         fail("--repeats must be >= 1")
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
     try:
         spec = EpisodeSpec(slope_deg=slope, n_steps=steps, record=False)
     except ValueError as exc:
@@ -565,20 +822,20 @@ def main() -> None:
 
 @bench_app.command("learn")
 def bench_learn(
-    workers: Annotated[
-        int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
-    ] = None,
+    workers: Workers = None,
     k0: Annotated[float, typer.Option("--k0", help="Starting k.")] = 2.0,
     t0: Annotated[float, typer.Option("--t0", help="Starting t, metres.")] = 0.1,
 ) -> None:
-    """Wall time of the paper's learning job (20 updates x (5 + 1) episodes, N = 6)."""
+    """Wall time and parallel efficiency of the paper's learning job.
+
+    20 updates x (5 + 1) episodes of N = 6 steps.
+    """
     from exogait.models.learning import LearnSpec
     from exogait.server.bench import bench_learn as run_bench
     from exogait.server.runner import default_workers
 
+    check_workers(workers)
     n = default_workers() if workers is None else workers
-    if n < 1:
-        fail("--workers must be >= 1")
     try:
         spec = LearnSpec(k0=k0, t0=t0)
     except ValueError as exc:
@@ -593,7 +850,11 @@ def bench_web(
     changes: Annotated[int, typer.Option("--changes", help="Slider changes timed.")] = 10,
     browsers: Annotated[int, typer.Option("--browsers", help="Browsers at once.")] = 5,
 ) -> None:
-    """Live view: slider change to first frame, and pose updates/s to 1 and N browsers."""
+    """Live view: time to first frame, and pose updates per second.
+
+    From a slider change to the first frame of the new motion, and pose updates/s to 1 and
+    N browsers.
+    """
     from exogait.web.bench import bench_web as run_bench
 
     if not 0 < seconds <= 600:

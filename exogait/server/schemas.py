@@ -13,6 +13,16 @@ from typing import Annotated, Any, Literal, get_args
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from exogait.models.gait import MAX_SLOPE_DEG
+from exogait.models.limits import (
+    MAX_EPISODE_STEPS,
+    MAX_FIXED_STEP_M,
+    MAX_LAMBDA,
+    MAX_SEED,
+    MAX_SIGMA,
+    MAX_UPDATES,
+    MAX_WEIGHT,
+    ROLLOUTS_RANGE,
+)
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.sessions.tables import JOB_STATUSES
@@ -36,9 +46,9 @@ Steps = Annotated[int, Field(ge=1, le=20, description="steps N of an episode")]
 class Weights(Strict):
     """Weights of eq. (7): falls, crutch load, trunk pitch variance."""
 
-    w1: Annotated[float, Field(ge=0.0, le=100.0)] = 1 / 3
-    w2: Annotated[float, Field(ge=0.0, le=100.0)] = 1 / 3
-    w3: Annotated[float, Field(ge=0.0, le=100.0)] = 1 / 3
+    w1: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] = 1 / 3
+    w2: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] = 1 / 3
+    w3: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] = 1 / 3
 
     @model_validator(mode="after")
     def _not_all_zero(self) -> Weights:
@@ -101,7 +111,7 @@ class PatientOut(BaseModel):
 
 class GaitSettings(Strict):
     n_steps: Steps = 10
-    fixed_step_m: Annotated[float, Field(gt=0.0, le=0.6)] | None = None
+    fixed_step_m: Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)] | None = None
 
 
 class ProfileCreate(Strict):
@@ -133,8 +143,8 @@ class EpisodeRequest(Strict):
     k: K = 1.53
     t: T = 0.13
     slope_deg: Slope = 12.0
-    n_steps: Annotated[int, Field(ge=1, le=12)] = 6
-    fixed_step_m: Annotated[float, Field(gt=0.0, le=0.6)] | None = None
+    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
+    fixed_step_m: Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)] | None = None
     weights: Weights = Weights()
     cost_form: Literal["normalised", "paper"] = "normalised"
 
@@ -144,22 +154,19 @@ class JobCreate(Strict):
     k0: K
     t0: T
     slope_deg: Slope = 12.0
-    n_steps: Annotated[int, Field(ge=1, le=12)] = 6
-    n_rollouts: Annotated[int, Field(ge=2, le=10)] = 5
-    n_updates: Annotated[int, Field(ge=1, le=50)] = 20
+    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
+    n_rollouts: Annotated[int, Field(ge=ROLLOUTS_RANGE[0], le=ROLLOUTS_RANGE[1])] = 5
+    n_updates: Annotated[int, Field(ge=1, le=MAX_UPDATES)] = 20
     sigma: Annotated[
-        tuple[Annotated[float, Field(ge=0.0, le=1.0)], Annotated[float, Field(ge=0.0, le=1.0)]],
+        tuple[
+            Annotated[float, Field(ge=0.0, le=MAX_SIGMA)],
+            Annotated[float, Field(ge=0.0, le=MAX_SIGMA)],
+        ],
         Field(description="exploration SD of [k, t]"),
     ] = (0.25, 0.09)
-    lam: Annotated[float, Field(gt=0.0, le=10.0, description="PI^2 temperature")] = 0.1
+    lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
     weights: Weights = Weights()
-    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
-
-    @model_validator(mode="after")
-    def _explores(self) -> JobCreate:
-        if max(self.sigma) <= 0:
-            raise ValueError("sigma must not be zero for both k and t: nothing would be learnt")
-        return self
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
 
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]

@@ -22,6 +22,13 @@ from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.gait import MAX_SLOPE_DEG
 from exogait.models.learning import LearnSpec
+from exogait.models.limits import (
+    MAX_EPISODE_STEPS,
+    MAX_LAMBDA,
+    MAX_SIGMA,
+    MAX_UPDATES,
+    ROLLOUTS_RANGE,
+)
 from exogait.models.patient import Patient
 from exogait.models.pi2 import (
     DEFAULT_KT_HIGH,
@@ -149,13 +156,16 @@ class LiveSession:
         with gui.add_folder("Steps"):
             self.table = gui.add_markdown("")
         with gui.add_folder("Learning (PI²)"):
-            self.n_rollouts = gui.add_number("rollouts K", 5, min=2, max=20, step=1)
-            self.lam = gui.add_number("lambda", DEFAULT_LAMBDA, min=0.001, max=10.0, step=0.01)
-            self.sigma_k = gui.add_number("sigma k", DEFAULT_KT_SIGMA[0], min=0.0, max=2.0,
+            # The REST API's limits (models/limits.py): a job started here is one it could start.
+            self.n_rollouts = gui.add_number("rollouts K", 5, min=ROLLOUTS_RANGE[0],
+                                             max=ROLLOUTS_RANGE[1], step=1)  # fmt: skip
+            self.lam = gui.add_number("lambda", DEFAULT_LAMBDA, min=0.001, max=MAX_LAMBDA,
+                                      step=0.01)  # fmt: skip
+            self.sigma_k = gui.add_number("sigma k", DEFAULT_KT_SIGMA[0], min=0.0, max=MAX_SIGMA,
                                           step=0.01)  # fmt: skip
             self.sigma_t = gui.add_number("sigma t (m)", DEFAULT_KT_SIGMA[1], min=0.0, max=0.5,
                                           step=0.005)  # fmt: skip
-            self.n_updates = gui.add_number("updates", 20, min=1, max=100, step=1)
+            self.n_updates = gui.add_number("updates", 20, min=1, max=MAX_UPDATES, step=1)
             self.start = gui.add_button("Start learning")
             self.cancel = gui.add_button("Cancel", disabled=True)
             self.progress = gui.add_progress_bar(0.0)
@@ -304,6 +314,11 @@ class LiveSession:
 
     def learn_spec(self) -> LearnSpec:
         spec = self.episode_spec()
+        if spec.n_steps > MAX_EPISODE_STEPS:  # the page plays longer episodes than a job walks
+            raise ValueError(
+                f"a learning job walks at most {MAX_EPISODE_STEPS} steps per episode; "
+                f"set steps N to {MAX_EPISODE_STEPS} or fewer"
+            )
         return LearnSpec(
             k0=spec.k,
             t0=spec.t,
