@@ -23,6 +23,22 @@ def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedPr
     )
 
 
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (("episode", "--bogus"), "No such option: --bogus"),
+        (("episode", "--k", "abc"), "'--k'"),
+        (("goal",), "Missing option '--k'"),
+        (("users", "add"), "Missing argument"),
+    ],
+)
+def test_usage_errors_are_one_line_too(args: tuple[str, ...], says: str) -> None:
+    out = run(*args)
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.startswith("error: ") and says in out.stderr, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
 def test_help_lists_commands() -> None:
     out = run("--help")
     assert out.returncode == 0

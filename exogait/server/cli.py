@@ -816,8 +816,23 @@ def bench_episode(
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point. Click's own usage errors (an unknown option, a value of the
+    wrong type, a missing one) are one line and exit code 2, like every other error here."""
+    import sys
+
+    try:
+        code = app(standalone_mode=False)
+    except typer.TyperException as exc:  # Click's exceptions, under Typer's public name
+        ctx = getattr(exc, "ctx", None)
+        if exc.exit_code != 2 or type(exc).__name__ == "NoArgsIsHelpError" or ctx is None:
+            exc.show()  # as Click shows it (the help, for a command given no arguments)
+        else:
+            typer.echo(f"error: {exc.format_message()} (see {ctx.command_path} --help)", err=True)
+        code = exc.exit_code
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        code = 130
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 @bench_app.command("learn")
