@@ -682,7 +682,7 @@ def test_bad_input_raises_clear_errors(db: Database) -> None:
             db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=(0, 0, 0), gait={}
         )
     for weights in [(1, -1, 0), (1, 100.5, 0)]:  # each weight in [0, MAX_WEIGHT], as the API
-        with pytest.raises(Invalid, match=r"w2 must be in \[0.0, 100.0\]"):
+        with pytest.raises(Invalid, match=r"w2 must be in \[0, 100\]"):
             profiles.create_version(
                 db, alice, patient.id, k=1.5, t=0.1, slope_deg=5.0, weights=weights, gait={}
             )
