@@ -8,6 +8,7 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import get_args
 
 import httpx
 import pytest
@@ -17,12 +18,14 @@ from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
+from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
 from exogait.server.jobs import JobQueue
 from exogait.server.runner import EpisodePool, LearningJob
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
+from exogait.sessions.tables import JOB_STATUSES
 
 API = "/api/v1"
 SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
@@ -110,7 +113,7 @@ def test_health_and_docs_need_no_token(stack) -> None:
     trajectory = schema["paths"]["/api/v1/profiles/{profile_id}/trajectory"]["get"]
     assert set(trajectory["responses"]["200"]["content"]) == {"application/json", "text/csv"}
     statuses = schema["components"]["schemas"]["JobOut"]["properties"]["status"]["enum"]
-    assert statuses == ["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+    assert tuple(statuses) == get_args(schemas.JobStatus) == JOB_STATUSES
 
 
 def test_auth(stack, db_url: str) -> None:
@@ -299,7 +302,7 @@ def test_a_second_server_on_the_database_leaves_the_first_alone(stack, db_url: s
     ``serve`` exits with a one-line error before touching any job."""
     server, c = stack
     p = make_patient(c["alice"])
-    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 30}
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 50}
     job_id = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
     wait_for(c["alice"], job_id, {"running"})
     for port, host, message in (
@@ -316,10 +319,12 @@ def test_a_second_server_on_the_database_leaves_the_first_alone(stack, db_url: s
         assert second.returncode == 2, second.stdout + second.stderr
         assert message in second.stderr and "Traceback" not in second.stderr
         assert len(second.stderr.strip().splitlines()) == 1
-    assert c["alice"].get(f"{API}/jobs/{job_id}").json()["status"] == "running"
-    done = len(c["alice"].get(f"{API}/jobs/{job_id}").json()["history"])
-    assert c["alice"].post(f"{API}/jobs/{job_id}/cancel").status_code == 200
-    assert len(wait_for(c["alice"], job_id, {"cancelled"})["history"]) >= done
+    job = c["alice"].get(f"{API}/jobs/{job_id}").json()
+    assert job["status"] in ("running", "succeeded")  # never interrupted by the others
+    if job["status"] == "running":
+        c["alice"].post(f"{API}/jobs/{job_id}/cancel")
+        job = wait_for(c["alice"], job_id, {"cancelled", "succeeded"})
+    assert job["error"] is None and len(job["history"]) >= 2
     # and the first server's runner still takes new jobs
     small = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 1}
     assert wait_for(c["alice"], c["alice"].post(f"{API}/jobs", json=small).json()["id"],
@@ -338,17 +343,31 @@ def test_sigterm_interrupts_jobs_and_ends_event_streams(stack) -> None:
     while not c["alice"].get(f"{API}/jobs/{running}").json()["history"]:
         assert time.monotonic() < deadline
         time.sleep(0.2)
-    ended: list[list[tuple[str, dict]]] = []
-    watcher = threading.Thread(target=lambda: ended.append(sse_events(c["alice"], running)))
+    ended: list[tuple[str, dict]] = []
+    opened = threading.Event()
+
+    def watch() -> None:
+        with c["alice"].stream("GET", f"{API}/jobs/{running}/events") as r:
+            kind = None
+            for line in r.iter_lines():
+                opened.set()
+                if line.startswith("event: "):
+                    kind = line[7:]
+                elif line.startswith("data: "):
+                    ended.append((kind, json.loads(line[6:])))
+
+    watcher = threading.Thread(target=watch)
     watcher.start()
-    time.sleep(1.0)  # the stream is open
+    assert opened.wait(60), "the event stream did not open"
     assert server.proc is not None
     start = time.monotonic()
     server.proc.terminate()
     server.proc.wait(timeout=60)
     took = time.monotonic() - start
     watcher.join(timeout=30)
-    assert ended and ended[0][-1][0] == "end" and ended[0][-1][1]["status"] == "interrupted"
+    assert not watcher.is_alive(), "the event stream did not end"
+    assert ended and ended[-1][0] == "end" and ended[-1][1]["status"] == "interrupted"
+    assert [k for k, _ in ended].count("end") == 1
     assert took < 30, f"the server took {took:.0f} s to stop"  # the job has 40 updates
     server.start()
     for job_id in (running, queued):
@@ -402,6 +421,31 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
         assert job_store.load_job(db, first.id).status == "cancelled"
     finally:
         queue.close()
+
+
+def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> None:
+    user, _ = user_store.create_user(db, "erin", "clinician")
+    queue = JobQueue(DatabaseJobStore(db), workers=1)
+    try:
+        spec = LearnSpec(n_steps=6, n_rollouts=5, n_updates=30)  # seconds per update
+        job = job_store.create_job(db, user, spec)
+        queue.submit(job.id, spec)
+        deadline = time.monotonic() + 120
+        while not job_store.load_job(db, job.id).history:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        queue.stop()
+        events = queue.subscribe(job.id)  # the job is still in its update in progress
+        assert events is not None
+        got = []
+        while (event := events.get(timeout=1)) is not None:  # at once, not after the update
+            got.append(event)
+        assert got[-1]["type"] == "end" and got[-1]["status"] == "interrupted"
+        assert [e["type"] for e in got].count("end") == 1
+    finally:
+        queue.close()
+    stored = job_store.load_job(db, job.id)
+    assert stored.status == "interrupted" and 1 <= len(stored.history) < 30
 
 
 def test_full_queue_answers_429(db_url: str) -> None:

@@ -640,6 +640,61 @@ def test_one_server_lease_per_database_released_even_by_a_killed_process(db: Dat
             time.sleep(0.1)
 
 
+def _end_session_of(lease: ServerLease, url: str) -> None:
+    """End the PostgreSQL session holding ``lease`` from outside (as a restart would)."""
+    from sqlalchemy import create_engine
+    from sqlalchemy.pool import NullPool
+
+    pid = lease._connection.scalar(text("SELECT pg_backend_pid()"))  # type: ignore[union-attr]
+    engine = create_engine(url, poolclass=NullPool)
+    try:
+        with engine.connect() as connection:
+            assert connection.scalar(text("SELECT pg_terminate_backend(:p)"), {"p": pid})
+    finally:
+        engine.dispose()
+
+
+def test_a_postgresql_lease_whose_session_ends_is_taken_again_or_reported_lost(
+    postgres_url: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("exogait.sessions.lease.PG_CHECK_S", 0.2)
+    lost: list[str] = []
+    lease = ServerLease(postgres_url, on_lost=lost.append)
+    try:
+        _end_session_of(lease, postgres_url)
+        deadline = time.monotonic() + 10
+        while True:  # taken again on a new session: another server is refused once more
+            try:
+                ServerLease(postgres_url).release()
+            except Conflict:
+                break
+            assert time.monotonic() < deadline, "the lease was not taken again"
+            time.sleep(0.05)
+        assert lost == []
+        # Another server takes it before this one checks again (its next check in 3 s).
+        monkeypatch.setattr("exogait.sessions.lease.PG_CHECK_S", 3.0)
+        time.sleep(0.5)
+        _end_session_of(lease, postgres_url)
+        deadline = time.monotonic() + 2
+        while True:  # the ended session's locks go when its backend has exited
+            try:
+                other = ServerLease(postgres_url)
+                break
+            except Conflict:
+                assert time.monotonic() < deadline
+                time.sleep(0.02)
+        try:
+            deadline = time.monotonic() + 10
+            while not lost:
+                assert time.monotonic() < deadline, "losing the lease went unnoticed"
+                time.sleep(0.05)
+            assert "lost its database lease" in lost[0] and len(lost) == 1
+        finally:
+            other.release()
+    finally:
+        lease.release()
+
+
 # --- validation ---------------------------------------------------------------------------------
 
 

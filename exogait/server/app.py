@@ -113,6 +113,13 @@ class State:
             self.lease.release()
             raise
         self.db, self.jobs = db, jobs
+        self.lease.on_lost = self._lease_lost
+
+    def _lease_lost(self, message: str) -> None:
+        # Another server now serves this database and takes its jobs for dead: stop taking
+        # any (the running one ends after its update in progress); the API still answers.
+        log.error("%s; this server runs no more learning jobs until it is restarted", message)
+        self.jobs.stop()
 
     def stopping(self) -> None:
         """The server was asked to stop: end the running job after its update in progress
@@ -564,6 +571,8 @@ def create_app(
         (browsers' EventSource do) gets only the updates after that one."""
         job = await run_in_threadpool(require_job, st, user, job_id)
         events = st.jobs.subscribe_async(job_id)
+        if events is None:  # it may have finished since it was read: replay what is stored
+            job = await run_in_threadpool(require_job, st, user, job_id)
         seen = -1 if last_event_id is None else last_event_id
 
         def sse(kind: str, data: dict[str, Any]) -> str:

@@ -9,11 +9,11 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, TypeVar
 
 import typer
 
@@ -40,6 +40,8 @@ from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 if TYPE_CHECKING:
     from exogait.sessions import Database
+
+T = TypeVar("T")
 
 app = typer.Typer(
     name="exogait",
@@ -568,21 +570,30 @@ DbOption = Annotated[
 ]
 
 
-def open_db(db: str | None):
-    """The database, migrated; a bad URL or an unreachable server is a one-line error."""
+def on_database(db: str | None, action: Callable[[], T]) -> T:
+    """``action()`` on the database ``db`` names; a bad URL, an unreachable server or a
+    refusal of the storage layer is a one-line error."""
     from sqlalchemy.exc import OperationalError
 
-    from exogait.sessions import SessionsError, open_database
+    from exogait.sessions import SessionsError
 
     # Without --db the URL came from EXOGAIT_DATABASE_URL (which the message names) or is the
     # default: blaming --db would send the user to an option they did not give.
     where = "--db: " if db is not None else ""
     try:
-        return open_database(db)
+        return action()
     except SessionsError as exc:
         fail(f"{where}{exc}")
     except OperationalError as exc:
         fail(f"{where}cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
+    raise AssertionError("unreachable")  # fail() raised
+
+
+def open_db(db: str | None):
+    """The database, migrated (``on_database`` for the errors)."""
+    from exogait.sessions import open_database
+
+    return on_database(db, lambda: open_database(db))
 
 
 USER_OPTION_OF = {"name": "NAME", "role": "--role"}
@@ -716,9 +727,10 @@ def serve(
     The database is SQLite by default (``--db`` or EXOGAIT_DATABASE_URL for another)."""
     import socket
 
+    from sqlalchemy.engine import make_url
+
     from exogait.server import serve as serving
     from exogait.server.app import create_app
-    from exogait.sessions import SessionsError
     from exogait.sessions.lease import ServerLease
 
     if not 0 < port < 65536:
@@ -729,23 +741,21 @@ def serve(
         fail(f"--queue-size must be >= 1, got {queue_size}")
     if not 0 <= live_port < 65536:
         fail(f"--live-port must be in 0-65535, got {live_port}")
-    # Whatever can fail does so before any job is touched (a taken port, another server on
-    # this database), with its reason.
+    # Whatever can fail does so before the database is touched (a taken port), or before any
+    # job is (another server on this database), with its reason.
     try:
-        sock = serving.listening_socket(host, port)
+        sockets = serving.listening_sockets(host, port)
     except socket.gaierror as exc:
         fail(f"--host: cannot resolve {host!r}: {exc.strerror}")
     except OSError as exc:
         fail(f"--port: cannot listen on {host}:{port}: {exc.strerror}")
+    lease = on_database(db, lambda: ServerLease(db))
     database = open_db(db)
     url = database.url
     database.close()
-    try:
-        lease = ServerLease(url)
-    except SessionsError as exc:
-        fail(f"--db: {exc}")
     shown = f"[{host}]" if ":" in host else host
-    typer.echo(f"exogait {__version__}: database {url}")
+    shown_url = make_url(url).render_as_string(hide_password=True)
+    typer.echo(f"exogait {__version__}: database {shown_url}")
     typer.echo(f"REST API     http://{shown}:{port}/api/v1")
     typer.echo(f"API docs     http://{shown}:{port}/docs")
     if not no_live:
@@ -758,7 +768,7 @@ def serve(
         live_port=None if no_live else live_port,
         lease=lease,
     )
-    serving.run(app, sock)
+    serving.run(app, sockets)
 
 
 @app.command()

@@ -32,6 +32,13 @@ from exogait.sessions.tables import Job, User
 log = logging.getLogger("exogait.jobs")
 
 DEFAULT_QUEUE_SIZE = 8
+STOPPING = {
+    "type": "end",
+    "status": "interrupted",
+    "error": "the server is stopping: the job ends after its update in progress, "
+    "interrupted (resumable) unless it finished first; its status says which",
+}
+"""The last event of every stream open when the server stops."""
 
 
 class QueueFull(Exception):
@@ -182,7 +189,11 @@ class JobQueue:
                 return False
             for event in entry.events:
                 subscriber.put(event)
-            entry.subscribers.append(subscriber)
+            if self._stopping:
+                subscriber.put(dict(STOPPING))
+                subscriber.put(None)
+            else:
+                entry.subscribers.append(subscriber)
             return True
 
     def watch(self, job_id: int, callback: Callable[[dict[str, Any]], None]) -> bool:
@@ -201,18 +212,16 @@ class JobQueue:
     def stop(self) -> None:
         """The server is stopping: the running job ends after its update in progress and
         it and the queued ones become ``interrupted`` (resumable, unlike a cancel); every
-        event stream ends now with an ``interrupted`` end event. Non-blocking, idempotent."""
+        event stream ends now with a ``STOPPING`` end event. Non-blocking, idempotent."""
         with self._lock:
             self._stopping = True
-            ended: list[_Subscriber] = []
             for entry in self._entries.values():
                 if entry.job is not None:
                     entry.job.cancel()
-                ended.extend(entry.subscribers)
+                for q in entry.subscribers:
+                    q.put(dict(STOPPING))
+                    q.put(None)
                 entry.subscribers.clear()
-        for q in ended:
-            q.put({"type": "end", "status": "interrupted", "error": SERVER_STOPPED})
-            q.put(None)
 
     def close(self) -> None:
         """``stop``, wait for the running job to end; shut the pool down."""
@@ -224,14 +233,15 @@ class JobQueue:
     # -- the worker --------------------------------------------------------------------------
 
     def _publish(self, entry: _Entry, event: dict[str, Any] | None) -> None:
+        # Under the lock (a put never blocks): a subscriber sees the events in the order
+        # they were made, and none after ``stop`` ended its stream.
         with self._lock:
             if event is not None:
                 entry.events.append(event)
-            subscribers = list(entry.subscribers)
             if event is None:
                 self._entries.pop(entry.job_id, None)
-        for q in subscribers:
-            q.put(event)
+            for q in entry.subscribers:
+                q.put(event)
 
     def _work(self) -> None:
         while (entry := self._pending.get()) is not None:

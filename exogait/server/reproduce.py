@@ -372,12 +372,8 @@ def reproduce(
     except OSError as exc:
         raise ValueError(f"out_dir {out_dir} cannot be created: {exc.strerror or exc}") from None
     for name in (*CSV_FILES.values(), *PNG_FILES.values(), REPORT_FILE):
-        try:
+        with _writing(out_dir / name):
             check_file(out_dir / name)  # now, not after minutes of learning
-        except OSError as exc:
-            raise ValueError(
-                f"out_dir {out_dir}: cannot write {name}: {exc.strerror or exc}"
-            ) from None
     settings = QUICK if quick else FULL
     command = command or default_command(out_dir, quick, workers)
     patient = Patient()

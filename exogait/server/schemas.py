@@ -8,7 +8,7 @@ patients within the human range of ``patient.py``.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal, get_args
+from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
@@ -25,7 +25,6 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
-from exogait.sessions.tables import JOB_STATUSES
 
 
 class Strict(BaseModel):
@@ -170,7 +169,7 @@ class JobCreate(Strict):
 
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
-assert get_args(JobStatus) == JOB_STATUSES, "JobStatus must list the stored statuses"
+"""The stored statuses (``sessions.tables.JOB_STATUSES``; a test keeps the two the same)."""
 
 
 class JobOut(BaseModel):

@@ -10,7 +10,6 @@ finish before it stopped the app, and a learning job can stream for minutes.
 from __future__ import annotations
 
 import socket
-from types import FrameType
 
 import uvicorn
 from fastapi import FastAPI
@@ -19,29 +18,37 @@ GRACEFUL_SHUTDOWN_S = 5
 """How long a stopping server lets requests in progress finish (an episode, a download)."""
 
 
-def listening_socket(host: str, port: int) -> socket.socket:
-    """A TCP socket bound to ``host``:``port``; ``OSError`` with the reason if it cannot be."""
-    infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
-    family, kind, proto, _, address = infos[0]
-    sock = socket.socket(family, kind, proto)
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind(address)
-    except OSError:
-        sock.close()
-        raise
-    return sock
-
-
 class _Server(uvicorn.Server):
-    def handle_exit(self, sig: int, frame: FrameType | None) -> None:
+    async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
+        # On the event loop, once uvicorn starts to stop: not in the signal handler, which
+        # can interrupt this very thread while it holds the job queue's lock.
         state = getattr(self.config.app.state, "exogait", None)  # None before the app started
         if state is not None:
             state.stopping()
-        super().handle_exit(sig, frame)
+        await super().shutdown(sockets)
 
 
-def run(app: FastAPI, sock: socket.socket) -> None:
-    """Serve ``app`` on the bound ``sock`` until SIGINT or SIGTERM."""
+def listening_sockets(host: str, port: int) -> list[socket.socket]:
+    """TCP sockets bound to every address of ``host`` at ``port`` (``localhost``: IPv4 and
+    IPv6, as uvicorn binds them); ``OSError`` with the reason if one cannot be bound."""
+    infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    sockets: list[socket.socket] = []
+    try:
+        for family, kind, proto, _, address in dict.fromkeys(infos):
+            sock = socket.socket(family, kind, proto)
+            sockets.append(sock)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if family == socket.AF_INET6:
+                sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+            sock.bind(address)
+    except OSError:
+        for sock in sockets:
+            sock.close()
+        raise
+    return sockets
+
+
+def run(app: FastAPI, sockets: list[socket.socket]) -> None:
+    """Serve ``app`` on the bound ``sockets`` until SIGINT or SIGTERM."""
     config = uvicorn.Config(app, log_level="warning", timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S)
-    _Server(config).run(sockets=[sock])
+    _Server(config).run(sockets=sockets)

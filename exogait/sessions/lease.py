@@ -17,32 +17,57 @@ The operating system or PostgreSQL releases either one when the process dies, ho
 from __future__ import annotations
 
 import fcntl
+import logging
 import os
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 from sqlalchemy import Connection, create_engine, text
 from sqlalchemy.engine import make_url
+from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
 from exogait.sessions.db import resolve_url
 from exogait.sessions.errors import Conflict
 
+log = logging.getLogger("exogait.lease")
+
 _PG_SERVER_LOCK = 0x65786F73  # "exos"; the second key is the schema's hash
 TAKEN = "another exogait server is serving this database ({where}); stop it first"
+PG_CONNECT_ARGS = {"connect_timeout": 10, "keepalives": 1, "keepalives_idle": 30,
+                   "keepalives_interval": 10, "keepalives_count": 3}  # fmt: skip
+"""The lease's connection: TCP keepalives, so that PostgreSQL ends the session of a server
+whose host died (freeing its lease) after about a minute, not after the system's two hours;
+a connection attempt gives up after 10 s."""
+PG_CHECK_S = 10.0
+"""How often a PostgreSQL lease checks that its session is alive."""
 
 
 class ServerLease:
-    """Held from ``acquire`` to ``release``; ``Conflict`` if another server holds it."""
+    """Held from creation to ``release``; ``Conflict`` if another server holds it.
 
-    def __init__(self, url: str | None = None) -> None:
+    On PostgreSQL the session holding the lock can end under the server (a restart of the
+    database, ``pg_terminate_backend``, an idle timeout). A thread checks it every
+    ``PG_CHECK_S`` and takes the lock again on a new session; if another server took it in
+    between, ``on_lost(message)`` is called once (the server then stops taking jobs).
+    """
+
+    def __init__(
+        self, url: str | None = None, on_lost: Callable[[str], None] | None = None
+    ) -> None:
         self.url = resolve_url(url)
+        self.on_lost = on_lost
         self._fd: int | None = None
         self._connection: Connection | None = None
+        self._guard = threading.Lock()
+        self._released = threading.Event()
         parsed = make_url(self.url)
         if parsed.get_backend_name() == "sqlite":
             self._acquire_file(Path(f"{parsed.database}-server.lock"))
         else:
-            self._acquire_postgres()
+            self._connection = self._acquire_postgres()
+            threading.Thread(target=self._watch, name="exogait-lease", daemon=True).start()
 
     def _acquire_file(self, path: Path) -> None:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
@@ -53,9 +78,13 @@ class ServerLease:
             raise Conflict(TAKEN.format(where=path)) from None
         self._fd = fd
 
-    def _acquire_postgres(self) -> None:
-        engine = create_engine(make_url(self.url), poolclass=NullPool)
-        connection = engine.connect().execution_options(isolation_level="AUTOCOMMIT")
+    def _acquire_postgres(self) -> Connection:
+        engine = create_engine(make_url(self.url), poolclass=NullPool, connect_args=PG_CONNECT_ARGS)
+        try:
+            connection = engine.connect().execution_options(isolation_level="AUTOCOMMIT")
+        except BaseException:
+            engine.dispose()
+            raise
         schema = connection.scalar(text("SELECT current_schema()"))
         taken = not connection.scalar(
             text("SELECT pg_try_advisory_lock(:key, hashtext(current_schema()))"),
@@ -66,24 +95,59 @@ class ServerLease:
             engine.dispose()
             where = f"schema {schema} of {make_url(self.url).render_as_string()}"
             raise Conflict(TAKEN.format(where=where))
-        self._connection = connection
+        return connection
+
+    def _watch(self) -> None:
+        while not self._released.wait(PG_CHECK_S):
+            with self._guard:
+                if self._released.is_set():
+                    return
+                if self._connection is not None:
+                    try:
+                        self._connection.scalar(text("SELECT 1"))
+                        continue
+                    except DBAPIError:
+                        log.warning("the database lease's session ended; taking it again")
+                        _close(self._connection)
+                        self._connection = None
+                try:
+                    self._connection = self._acquire_postgres()
+                except Conflict as exc:
+                    lost = f"this server lost its database lease: {exc}"
+                except DBAPIError:
+                    continue  # the database is down: no other server can take it either
+                else:
+                    log.warning("the database lease is held again")
+                    continue
+            log.error(lost)
+            if self.on_lost is not None:
+                self.on_lost(lost)
+            return
 
     def release(self) -> None:
         """Let another server take the database (idempotent)."""
-        if self._fd is not None:
-            fd, self._fd = self._fd, None
-            fcntl.flock(fd, fcntl.LOCK_UN)
-            os.close(fd)
-        if self._connection is not None:
-            connection, self._connection = self._connection, None
-            engine = connection.engine
-            try:
-                connection.close()  # ends the session, and with it the advisory lock
-            finally:
-                engine.dispose()
+        self._released.set()
+        with self._guard:
+            if self._fd is not None:
+                fd, self._fd = self._fd, None
+                fcntl.flock(fd, fcntl.LOCK_UN)
+                os.close(fd)
+            if self._connection is not None:
+                connection, self._connection = self._connection, None
+                _close(connection)  # ends the session, and with it the advisory lock
 
     def __enter__(self) -> ServerLease:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.release()
+
+
+def _close(connection: Connection) -> None:
+    engine = connection.engine
+    try:
+        connection.close()
+    except DBAPIError:
+        pass  # the session is gone already
+    finally:
+        engine.dispose()
