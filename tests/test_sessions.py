@@ -580,6 +580,34 @@ def test_episodes(db: Database) -> None:
         episodes.create_episode(db, bob, spec, metrics, patient_id=patient.id)
 
 
+def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
+    db: Database,
+) -> None:
+    alice, bob, root = three_users(db)
+    patient = new_patient(db, alice)
+    own = new_patient(db, root, "R-1")  # the admin's own patient
+    job = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
+    other = jobs.create_job(db, root, LearnSpec(), patient_id=own.id)
+    loose = jobs.create_job(db, root, LearnSpec())  # no patient: its maker's only
+    assert jobs.get_job(db, alice, job.id) is not None
+    assert jobs.get_job(db, alice, other.id) is None and jobs.get_job(db, alice, loose.id) is None
+    assert [j.id for j in jobs.list_jobs(db, alice)] == [job.id]
+    assert jobs.get_job(db, bob, job.id) is None and jobs.list_jobs(db, bob) == []
+    assert [j.id for j in jobs.list_jobs(db, root)] == [job.id, other.id, loose.id]
+    spec = EpisodeSpec(k=1.4, t=0.1, slope_deg=8.0, n_steps=2, patient=Body(72.0, 1.76))
+    metrics = {"n_steps": 2, "m": 2, "cost": 0.25}
+    episode = episodes.create_episode(db, root, spec, metrics, patient_id=patient.id)
+    episodes.create_episode(db, root, spec, metrics)
+    assert episodes.get_episode(db, alice, episode.id) is not None
+    assert [e.id for e in episodes.list_episodes(db, alice)] == [episode.id]
+    assert episodes.get_episode(db, bob, episode.id) is None
+    # and she may keep the job's result as a profile of her patient
+    jobs.set_status(db, job.id, "running")
+    jobs.set_status(db, job.id, "succeeded", result={"theta": [1.5, 0.1]})
+    saved = profiles.save_job(db, alice, job.id)
+    assert saved.job_id == job.id and saved.patient_id == patient.id
+
+
 # --- durability ---------------------------------------------------------------------------------
 
 CHILD = """

@@ -1,6 +1,7 @@
 """Episodes walked on request (``POST /episodes``): the spec and its metrics.
 
-Owner rule as for jobs: a clinician sees their own episodes, an admin all.
+Who sees an episode: as for jobs (``patients.record_visible``): its maker, the patient's
+clinician, an admin.
 """
 
 from __future__ import annotations
@@ -53,21 +54,26 @@ def get_episode(db: Database, actor: User, episode_id: int) -> Episode | None:
     validate.identifier("episode_id", episode_id)
     with db.read() as session:
         episode = session.get(Episode, episode_id)
-    if episode is None or not (actor.is_admin or episode.owner_id == actor.id):
-        return None
+        if episode is None or not patients.record_visible(
+            session, actor, episode.owner_id, episode.patient_id
+        ):
+            return None
     return episode
 
 
 def list_episodes(
     db: Database, actor: User, *, patient_id: int | None = None, limit: int = 100
 ) -> list[Episode]:
-    """The actor's newest episodes (an admin: everyone's), newest first, at most ``limit``."""
+    """The newest episodes the actor may see, newest first, at most ``limit``."""
     validate.actor(actor)
     if isinstance(limit, bool) or not isinstance(limit, int) or not 1 <= limit <= MAX_LIST:
         raise Invalid(f"limit must be an integer in [1, {MAX_LIST}], got {limit!r}")
-    query = select(Episode).order_by(Episode.id.desc()).limit(limit)
-    if not actor.is_admin:
-        query = query.where(Episode.owner_id == actor.id)
+    query = (
+        select(Episode)
+        .where(patients.records_visible(actor, Episode))
+        .order_by(Episode.id.desc())
+        .limit(limit)
+    )
     if patient_id is not None:
         query = query.where(Episode.patient_id == validate.identifier("patient_id", patient_id))
     with db.read() as session:

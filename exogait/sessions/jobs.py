@@ -20,8 +20,9 @@ after a crash. Records must arrive in order (each one's ``index`` is the history
 ``mark_interrupted_on_startup`` turns the jobs a dead server left queued or running into
 ``interrupted`` (one server per database: call it before the runner starts).
 
-Reading: ``get_job`` / ``list_jobs`` apply the owner rule (a clinician sees their own jobs, an
-admin all); ``load_job`` is for the runner and has no access check.
+Reading: ``get_job`` / ``list_jobs`` show a job to whoever started it, to the clinician of its
+patient (a job an admin ran on their patient) and to an admin (``patients.record_visible``);
+``load_job`` is for the runner and has no access check.
 """
 
 from __future__ import annotations
@@ -85,17 +86,15 @@ def create_job(
     return job
 
 
-def _visible(actor: User, job: Job | None) -> bool:
-    return job is not None and (actor.is_admin or job.owner_id == actor.id)
-
-
 def get_job(db: Database, actor: User, job_id: int) -> Job | None:
-    """The job if the actor may see it, else None."""
+    """The job if the actor may see it (``patients.record_visible``), else None."""
     validate.actor(actor)
     validate.identifier("job_id", job_id)
     with db.read() as session:
         job = session.get(Job, job_id)
-    return job if _visible(actor, job) else None
+        if job is None or not patients.record_visible(session, actor, job.owner_id, job.patient_id):
+            return None
+    return job
 
 
 def load_job(db: Database, job_id: int) -> Job:
@@ -115,11 +114,10 @@ def list_jobs(
     status: str | None = None,
     patient_id: int | None = None,
 ) -> list[Job]:
-    """The actor's jobs (an admin: everyone's), oldest first, optionally filtered."""
+    """The jobs the actor may see (``patients.record_visible``), oldest first, optionally
+    filtered."""
     validate.actor(actor)
-    query = select(Job).order_by(Job.id)
-    if not actor.is_admin:
-        query = query.where(Job.owner_id == actor.id)
+    query = select(Job).where(patients.records_visible(actor, Job)).order_by(Job.id)
     if status is not None:
         query = query.where(Job.status == validate.choice("status", status, JOB_STATUSES))
     if patient_id is not None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import ColumnElement, or_, select, true
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -65,6 +65,22 @@ def _checked(fields: dict[str, Any]) -> dict[str, Any]:
 
 def visible(actor: User, patient: Patient | None) -> bool:
     return patient is not None and (actor.is_admin or patient.owner_id == actor.id)
+
+
+def record_visible(session: Session, actor: User, owner_id: int, patient_id: int | None) -> bool:
+    """Whether ``actor`` may see a record made for a patient (a job, an episode): an admin,
+    whoever made it, and the patient's clinician (a job an admin ran on their patient)."""
+    if actor.is_admin or owner_id == actor.id:
+        return True
+    return patient_id is not None and visible(actor, session.get(Patient, patient_id))
+
+
+def records_visible(actor: User, table: Any) -> ColumnElement[bool]:
+    """``record_visible`` as a condition on the rows of ``table`` (``Job``, ``Episode``)."""
+    if actor.is_admin:
+        return true()
+    theirs = select(Patient.id).where(Patient.owner_id == actor.id)
+    return or_(table.owner_id == actor.id, table.patient_id.in_(theirs))
 
 
 def find(

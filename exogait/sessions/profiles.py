@@ -143,7 +143,9 @@ def create_version(
         patient = patients.require(session, actor, patient_id, lock=True)
         if job_id is not None:
             job = session.get(Job, job_id)
-            if job is None or not (actor.is_admin or job.owner_id == actor.id):
+            if job is None or not patients.record_visible(
+                session, actor, job.owner_id, job.patient_id
+            ):
                 raise NotFound(f"no job {job_id}")
             if job.patient_id is not None and job.patient_id != patient.id:
                 raise Invalid(f"job {job_id} belongs to patient {job.patient_id}, not {patient.id}")
