@@ -434,6 +434,9 @@ def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> No
         while not job_store.load_job(db, job.id).history:
             assert time.monotonic() < deadline
             time.sleep(0.05)
+        waiting = job_store.create_job(db, user, spec)
+        queue.submit(waiting.id, spec)
+        queue.cancel(waiting.id)  # its user cancelled it while it waited
         queue.stop()
         events = queue.subscribe(job.id)  # the job is still in its update in progress
         assert events is not None
@@ -446,6 +449,7 @@ def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> No
         queue.close()
     stored = job_store.load_job(db, job.id)
     assert stored.status == "interrupted" and 1 <= len(stored.history) < 30
+    assert job_store.load_job(db, waiting.id).status == "cancelled"  # a cancel stays a cancel
 
 
 def test_full_queue_answers_429(db_url: str) -> None:

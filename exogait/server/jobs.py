@@ -258,12 +258,12 @@ class JobQueue:
         job_id = entry.job_id
         latest: dict[str, Any] = {}
         try:
-            if self._stopping:
-                self._interrupted(entry)
-                return
-            if entry.cancelled:
+            if entry.cancelled:  # by its user while it waited, even if the server stops now
                 self.store.finished(job_id, "cancelled", None, None)
                 self._publish(entry, {"type": "end", "status": "cancelled"})
+                return
+            if self._stopping:
+                self._interrupted(entry)
                 return
 
             def checkpoint(state: dict[str, Any]) -> None:
