@@ -308,6 +308,7 @@ def test_a_second_server_on_the_database_leaves_the_first_alone(stack, db_url: s
     for port, host, message in (
         (server.port, "127.0.0.1", "--port: cannot listen"),
         (free_port(), "no-such-host.invalid", "--host: cannot resolve"),
+        (free_port(), "192.0.2.1", "--host: cannot listen"),  # TEST-NET-1: nobody's address
         (free_port(), "127.0.0.1", "--db: another exogait server is serving this database"),
     ):
         second = subprocess.run(

@@ -725,6 +725,7 @@ def serve(
     """Start the REST API, its job runner and the live view.
 
     The database is SQLite by default (``--db`` or EXOGAIT_DATABASE_URL for another)."""
+    import errno
     import socket
 
     from sqlalchemy.engine import make_url
@@ -748,7 +749,11 @@ def serve(
     except socket.gaierror as exc:
         fail(f"--host: cannot resolve {host!r}: {exc.strerror}")
     except OSError as exc:
-        fail(f"--port: cannot listen on {host}:{port}: {exc.strerror}")
+        # A taken port is the port's fault; an address this machine does not have, the host's.
+        option = {errno.EADDRINUSE: "--port", errno.EADDRNOTAVAIL: "--host"}.get(
+            exc.errno or 0, "--host/--port"
+        )
+        fail(f"{option}: cannot listen on {host}:{port}: {exc.strerror}")
     lease = on_database(db, lambda: ServerLease(db))
     database = open_db(db)
     url = database.url
