@@ -643,6 +643,8 @@ time.sleep(600)
 
 
 def test_one_server_lease_per_database_released_even_by_a_killed_process(db: Database) -> None:
+    with pytest.raises(Invalid, match="cannot create the server lock"):
+        ServerLease("/proc/exogait.sqlite3")  # a directory where no file can be made
     first = ServerLease(db.url)
     with pytest.raises(Conflict, match="another exogait server is serving this database"):
         ServerLease(db.url)

@@ -29,7 +29,7 @@ from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
 from exogait.sessions.db import resolve_url
-from exogait.sessions.errors import Conflict
+from exogait.sessions.errors import Conflict, Invalid
 
 log = logging.getLogger("exogait.lease")
 
@@ -70,7 +70,10 @@ class ServerLease:
             threading.Thread(target=self._watch, name="exogait-lease", daemon=True).start()
 
     def _acquire_file(self, path: Path) -> None:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+        except OSError as exc:
+            raise Invalid(f"cannot create the server lock {path}: {exc.strerror}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
