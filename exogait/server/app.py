@@ -124,7 +124,7 @@ class State:
     def stopping(self) -> None:
         """The server was asked to stop: end the running job after its update in progress
         (interrupted, resumable) and end every event stream, so that the server need not
-        wait for them (safe to call from a signal handler; ``close`` does the rest)."""
+        wait for them (non-blocking; ``close`` does the rest)."""
         self.jobs.stop()
 
     def close(self) -> None:
@@ -189,9 +189,11 @@ def current_user(
 
 
 UserDep = Annotated[User, Depends(current_user)]
-Id = Annotated[int, Path(ge=1, le=2**31 - 1, description="a database id")]
-"""Ids in paths are bounded, so a huge number is a 422, not a database overflow."""
-Version = Annotated[int, Path(ge=1, le=2**31 - 1, description="a profile version: 1, 2, ...")]
+MAX_ID = 2**31 - 1
+"""Ids in paths and queries are bounded, so a huge number is a 422, not a database overflow."""
+Id = Annotated[int, Path(ge=1, le=MAX_ID, description="a database id")]
+Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a profile version: 1, 2, ...")]
+PatientFilter = Annotated[int | None, Query(ge=1, le=MAX_ID, description="only this patient's")]
 
 
 def create_app(
@@ -457,10 +459,11 @@ def create_app(
     async def list_episodes(
         st: StateDep,
         user: UserDep,
-        patient_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+        patient_id: PatientFilter = None,
         limit: Annotated[int, Query(ge=1, le=episode_store.MAX_LIST)] = 100,
     ) -> list[schemas.EpisodeOut]:
-        """Your stored episodes (an admin: everyone's), newest first."""
+        """The stored episodes you may see (yours, those run on your patients; an admin:
+        all), newest first."""
         rows = await run_in_threadpool(
             lambda: episode_store.list_episodes(st.db, user, patient_id=patient_id, limit=limit)
         )
@@ -514,10 +517,10 @@ def create_app(
         st: StateDep,
         user: UserDep,
         status: Annotated[schemas.JobStatus | None, Query()] = None,
-        patient_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+        patient_id: PatientFilter = None,
     ) -> list[schemas.JobOut]:
-        """Your jobs (an admin: everyone's), oldest first; ``status`` and ``patient_id``
-        keep only those jobs."""
+        """The jobs you may see (yours, those run on your patients; an admin: all), oldest
+        first; ``status`` and ``patient_id`` keep only those jobs."""
         rows = await run_in_threadpool(
             lambda: job_store.list_jobs(st.db, user, status=status, patient_id=patient_id)
         )

@@ -1,6 +1,6 @@
 """Running the app under uvicorn, as ``exogait serve`` does.
 
-The listening socket is bound before the app starts, so a server that cannot listen (the
+The listening sockets are bound before the app starts, so a server that cannot listen (the
 port is taken, the host does not resolve) exits before it touches the database. On SIGINT or
 SIGTERM the app's running job ends after its update in progress (``interrupted``, resumable)
 and its event streams end at once; uvicorn would otherwise wait for every open stream to

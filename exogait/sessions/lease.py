@@ -11,7 +11,9 @@ them; the lease makes "one server per database" a rule rather than advice.
   schemas of one database, as in the tests, are separate databases here too), on a connection
   the lease keeps open.
 
-The operating system or PostgreSQL releases either one when the process dies, however it dies.
+The operating system frees the file lock when the process dies, however it dies; PostgreSQL
+frees the advisory lock when the session ends (for a host that died, when TCP keepalives
+notice: ``PG_CONNECT_ARGS``).
 """
 
 from __future__ import annotations
