@@ -12,12 +12,16 @@ signed in through ``/live/`` like a clinician. Two figures:
   redrawn; a browser draws at most one frame per screen refresh, merging the poses between).
   Every browser renders the 3-D view in software (SwiftShader) on the same cores as the
   server. viser sends a browser what it can take (a slow reader's updates are merged, not
-  queued), so a browser short of CPU receives, and is sent, fewer poses. The same count for
-  websocket clients that sign in alike but render nothing shows the server's side alone.
+  queued), so a browser short of CPU receives, and is sent, fewer poses. With several
+  browsers the count is made twice: first as they start, then with every browser process at
+  the lowest CPU priority (``lower_browser_priority``), which is how they stand to the server
+  on the clinicians' own machines. The same count for websocket clients that sign in alike
+  but render nothing shows the server's side alone.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import statistics
 import tempfile
@@ -47,6 +51,67 @@ const count = () => { window.__drawn.push(Date.now()); requestAnimationFrame(cou
 requestAnimationFrame(count);
 """
 """Records the time of every animation frame the page draws (epoch ms)."""
+
+
+LOWEST_PRIORITY = 19
+"""The nice value the browsers get for the second count of the five-browser figure."""
+
+
+def _descendants(root: int) -> list[int]:
+    """The process ids below ``root`` in the process tree (Linux ``/proc``)."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+        except (OSError, IndexError, ValueError):  # gone meanwhile
+            continue
+        children.setdefault(ppid, []).append(int(entry))
+    found, todo = [], [root]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def lower_browser_priority() -> int:
+    """Give every browser process this one started the lowest CPU priority; return how many.
+
+    Playwright starts each browser in a session of its own, and with the kernel's autogroup
+    scheduling each session is one group that gets as much CPU as this whole server: five
+    software-rendering browsers then take five sixths of the two cores and the server's
+    threads wait in the run queue. Chromium also raises its own render threads to nice -8.
+    So each browser's autogroup and each of its threads are set to nice 19: the browsers get
+    what the server leaves, as they would on the clinicians' own machines.
+    """
+    own_group = _autogroup(os.getpid())
+    done = 0
+    for pid in _descendants(os.getpid()):
+        try:
+            if not os.path.basename(os.readlink(f"/proc/{pid}/exe")).startswith("chromium"):
+                continue  # Playwright's driver, which counts the frames, keeps its priority
+            group = _autogroup(pid)
+            if group is not None and group != own_group:
+                with open(f"/proc/{pid}/autogroup", "w") as f:
+                    f.write(str(LOWEST_PRIORITY))
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                os.setpriority(os.PRIO_PROCESS, int(tid), LOWEST_PRIORITY)
+        except OSError:  # a process or thread that ended meanwhile
+            continue
+        done += 1
+    return done
+
+
+def _autogroup(pid: int) -> str | None:
+    """The scheduler autogroup of a process, or None without autogroup scheduling."""
+    try:
+        with open(f"/proc/{pid}/autogroup") as f:
+            return f.read().split()[0]
+    except (OSError, IndexError):
+        return None
 
 
 def sign_in(page: Any, base_url: str, token: str) -> None:
@@ -214,29 +279,41 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                     while len(frames) < n:
                         open_page(320, 240)
                     first.wait_for_timeout(2000)  # every page past its first episode
-                    shown = {id(s): s.player.frames_shown for s in server.sessions}
-                    start = time.time()
-                    first.wait_for_timeout(seconds * 1000)
-                    end = time.time()
-                    sent = [s.player.frames_shown - shown.get(id(s), 0) for s in server.sessions]
-                    rates = [sum(start <= t < end for t in ts) / (end - start) for ts in frames]
-                    drawn = [
-                        sum(start <= t / 1000 < end for t in page.evaluate("window.__drawn"))
-                        / (end - start)
-                        for page in pages
-                    ]
                     plural = "s" if n > 1 else ""
-                    yield (
-                        f"pose updates per second received, {n} browser{plural}: "
-                        f"min {min(rates):.0f}, mean {statistics.mean(rates):.0f} "
-                        f"(goal >= 30 each); sent by the server: min "
-                        f"{min(sent) / (end - start):.0f}; frames drawn per second: "
-                        f"min {min(drawn):.0f}, mean {statistics.mean(drawn):.0f}"
-                    )
+                    yield _pose_rates(f"{n} browser{plural}", first, pages, frames, server, seconds)
+                    if n > 1 and lower_browser_priority():
+                        first.wait_for_timeout(1000)
+                        yield _pose_rates(
+                            f"{n} browsers at the lowest CPU priority",
+                            first, pages, frames, server, seconds,
+                        )  # fmt: skip
                 for browser in launched:
                     browser.close()
         finally:
             server.close()
+
+
+def _pose_rates(
+    label: str, clock: Any, pages: list[Any], frames: list[list[float]], server: Any,
+    seconds: float,
+) -> str:  # fmt: skip
+    """Count, over ``seconds``, the poses each browser received and drew and each session sent."""
+    shown = {id(s): s.player.frames_shown for s in server.sessions}
+    start = time.time()
+    clock.wait_for_timeout(seconds * 1000)
+    end = time.time()
+    sent = [s.player.frames_shown - shown.get(id(s), 0) for s in server.sessions]
+    rates = [sum(start <= t < end for t in ts) / (end - start) for ts in frames]
+    drawn = [
+        sum(start <= t / 1000 < end for t in page.evaluate("window.__drawn")) / (end - start)
+        for page in pages
+    ]
+    return (
+        f"pose updates per second received, {label}: min {min(rates):.0f}, mean "
+        f"{statistics.mean(rates):.0f} (goal >= 30 each); sent by the server: min "
+        f"{min(sent) / (end - start):.0f}; frames drawn per second: min {min(drawn):.0f}, "
+        f"mean {statistics.mean(drawn):.0f}"
+    )
 
 
 def _latency(page: Any, session: Any, changes: int) -> Iterator[str]:
