@@ -378,7 +378,8 @@ def test_sigterm_interrupts_jobs_and_ends_event_streams(stack) -> None:
     assert 1 <= len(job["history"]) < 40
     assert c["alice"].post(f"{API}/jobs/{queued}/cancel").json()["status"] == "cancelled"
     assert c["alice"].post(f"{API}/jobs/{running}/resume").status_code == 202
-    assert c["alice"].post(f"{API}/jobs/{running}/cancel").status_code == 200
+    wait_for(c["alice"], running, {"running"})
+    assert c["alice"].post(f"{API}/jobs/{running}/cancel").status_code == 202
 
 
 def test_workers_exit_when_the_server_is_killed(stack) -> None:
@@ -487,10 +488,24 @@ def test_full_queue_answers_429(db_url: str) -> None:
                 finally:
                     for r in streams:
                         r.close()
-            assert c.post(f"{API}/jobs/{first.json()['id']}/cancel").status_code == 200
-            assert wait_for(c, first.json()["id"], {"cancelled"}, 120)["status"] == "cancelled"
-            c.post(f"{API}/jobs/{second.json()['id']}/cancel")
-            wait_for(c, second.json()["id"], {"cancelled"}, 120)
+            # A waiting job cancels at once, and its place in the queue is free again.
+            cancel = c.post(f"{API}/jobs/{second.json()['id']}/cancel")
+            assert cancel.status_code == 200, cancel.text
+            assert cancel.json()["status"] == "cancelled"
+            assert not cancel.json()["cancel_requested"]
+            assert c.get(f"{API}/jobs/{second.json()['id']}").json()["status"] == "cancelled"
+            assert sse_events(c, second.json()["id"])[-1][1]["status"] == "cancelled"
+            fourth = c.post(f"{API}/jobs", json=spec)
+            assert fourth.status_code == 202, fourth.text
+            assert c.post(f"{API}/jobs/{fourth.json()['id']}/cancel").status_code == 200
+            # A running one ends after its update in progress: 202, and the job says so.
+            cancel = c.post(f"{API}/jobs/{first.json()['id']}/cancel")
+            assert cancel.status_code == 202, cancel.text
+            assert cancel.json()["status"] == "running" and cancel.json()["cancel_requested"]
+            job = c.get(f"{API}/jobs/{first.json()['id']}").json()
+            assert job["cancel_requested"] == (job["status"] == "running")
+            job = wait_for(c, first.json()["id"], {"cancelled"}, 120)
+            assert job["status"] == "cancelled" and not job["cancel_requested"]
     finally:
         server.stop()
 

@@ -173,6 +173,7 @@ def get_state(request: Request) -> State:
 
 
 StateDep = Annotated[State, Depends(get_state)]
+CANCEL_TAKEN = "The cancel was taken: the running job ends after its update in progress."
 
 
 def current_user(
@@ -477,7 +478,9 @@ def create_app(
     # -- jobs --------------------------------------------------------------------------------
 
     def job_out(job: Any) -> schemas.JobOut:
-        return schemas.JobOut.model_validate(job)
+        out = schemas.JobOut.model_validate(job)
+        out.cancel_requested = job.status == "running" and app.state.exogait.jobs.cancelling(job.id)
+        return out
 
     def require_job(st: State, user: User, job_id: int) -> Any:
         return found(job_store.get_job(st.db, user, job_id), "job", job_id)
@@ -530,11 +533,22 @@ def create_app(
     async def get_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         return job_out(await run_in_threadpool(require_job, st, user, job_id))
 
-    @api.post("/jobs/{job_id}/cancel")
-    async def cancel_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
+    @api.post(
+        "/jobs/{job_id}/cancel",
+        responses={202: {"model": schemas.JobOut, "description": CANCEL_TAKEN}},
+    )
+    async def cancel_job(
+        job_id: Id, st: StateDep, user: UserDep, response: Response
+    ) -> schemas.JobOut:
+        """Cancel a job: a waiting (or interrupted) one is ``cancelled`` at once (200); a
+        running one ends after its update in progress (202, ``cancel_requested``)."""
         job = await run_in_threadpool(require_job, st, user, job_id)
-        if job.status in ("queued", "running") and st.jobs.cancel(job_id):
-            return job_out(job)  # the queue records "cancelled" within one update
+        if job.status in ("queued", "running") and await run_in_threadpool(st.jobs.cancel, job_id):
+            job = await run_in_threadpool(require_job, st, user, job_id)
+            out = job_out(job)
+            if out.cancel_requested:
+                response.status_code = 202
+            return out
         if job.status == "interrupted":
             job = await run_in_threadpool(job_store.set_status, st.db, job_id, "cancelled")
             return job_out(job)

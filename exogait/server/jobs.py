@@ -2,12 +2,14 @@
 
 ``JobQueue`` owns one ``EpisodePool`` and runs one learning job at a time on it (every core
 goes to that job's episodes). Jobs wait in a bounded queue: ``submit`` raises ``QueueFull``
-when it is full, and nothing already queued is dropped. Each update is handed to a
-``JobStore`` (the database) before subscribers see it, so an event that was streamed is also
-saved. Subscribers get the events, ending with ``None``: in a thread-safe ``queue.Queue``
-(``subscribe``) or, for a coroutine, in an ``asyncio.Queue`` (``subscribe_async``), which holds
-no thread while it waits. When the server stops (``stop``), the running job ends after its
-update in progress and it and every queued job become ``interrupted``, ready to resume.
+when it is full, and nothing already queued is dropped. A cancel ends a waiting job at once
+(its place is free again) and a running one after its update in progress. Each update is
+handed to a ``JobStore`` (the database) before subscribers see it, so an event that was
+streamed is also saved. Subscribers get the events, ending with ``None``: in a thread-safe
+``queue.Queue`` (``subscribe``) or, for a coroutine, in an ``asyncio.Queue``
+(``subscribe_async``), which holds no thread while it waits. When the server stops
+(``stop``), the running job ends after its update in progress and it and every queued job
+become ``interrupted``, ready to resume.
 """
 
 from __future__ import annotations
@@ -95,6 +97,7 @@ class _Entry:
     checkpoint: dict[str, Any] | None
     job: LearningJob | None = None
     cancelled: bool = False
+    claimed: bool = False  # by the worker that runs it, or by a cancel while it waited
     subscribers: list[_Subscriber] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
 
@@ -121,15 +124,19 @@ class JobQueue:
         return self._pool.workers
 
     def queued(self) -> int:
-        """Jobs waiting (not counting the one running)."""
-        return self._pending.qsize()
+        """Jobs waiting (not counting the one running, nor those cancelled while waiting)."""
+        with self._lock:
+            return self._waiting()
+
+    def _waiting(self) -> int:
+        return sum(not e.claimed for e in self._entries.values())
 
     def submit(
         self, job_id: int, spec: LearnSpec, checkpoint: dict[str, Any] | None = None
     ) -> None:
         """Queue a job (or its resumption from ``checkpoint``); ``QueueFull`` if no room."""
         with self._lock:
-            if self._pending.qsize() >= self.maxsize:
+            if self._waiting() >= self.maxsize:
                 raise QueueFull()
             entry = _Entry(job_id, spec, checkpoint)
             self._entries[job_id] = entry
@@ -157,7 +164,11 @@ class JobQueue:
         return self._pool.walk(specs)
 
     def cancel(self, job_id: int) -> bool:
-        """Cancel a queued or running job; False if this queue does not hold it."""
+        """Cancel a queued or running job; False if this queue does not hold it.
+
+        A waiting job is recorded ``cancelled`` before this returns (its stream ends); a
+        running one stops after its update in progress (``cancelling`` says so until then).
+        """
         with self._lock:
             entry = self._entries.get(job_id)
             if entry is None:
@@ -165,7 +176,17 @@ class JobQueue:
             entry.cancelled = True
             if entry.job is not None:
                 entry.job.cancel()
+            waiting = not entry.claimed
+            entry.claimed = True
+        if waiting:
+            self._end_cancelled(entry)
         return True
+
+    def cancelling(self, job_id: int) -> bool:
+        """Whether a cancel of this running job was taken and has not yet taken effect."""
+        with self._lock:
+            entry = self._entries.get(job_id)
+            return entry is not None and entry.cancelled
 
     def active(self, job_id: int) -> bool:
         with self._lock:
@@ -254,14 +275,21 @@ class JobQueue:
         self.store.finished(entry.job_id, "interrupted", None, SERVER_STOPPED)
         self._publish(entry, {"type": "end", "status": "interrupted", "error": SERVER_STOPPED})
 
+    def _end_cancelled(self, entry: _Entry) -> None:
+        try:
+            self.store.finished(entry.job_id, "cancelled", None, None)
+        finally:
+            self._publish(entry, {"type": "end", "status": "cancelled"})
+            self._publish(entry, None)
+
     def _run(self, entry: _Entry) -> None:
+        with self._lock:
+            if entry.claimed:  # cancelled by its user while it waited: already recorded
+                return
+            entry.claimed = True
         job_id = entry.job_id
         latest: dict[str, Any] = {}
         try:
-            if entry.cancelled:  # by its user while it waited, even if the server stops now
-                self.store.finished(job_id, "cancelled", None, None)
-                self._publish(entry, {"type": "end", "status": "cancelled"})
-                return
             if self._stopping:
                 self._interrupted(entry)
                 return

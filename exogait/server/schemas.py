@@ -185,6 +185,8 @@ class JobOut(BaseModel):
     created_at: datetime
     started_at: datetime | None = None
     finished_at: datetime | None = None
+    cancel_requested: bool = False
+    """True while a running job has been cancelled and is finishing its update in progress."""
 
 
 class JobSaveProfile(Strict):
