@@ -510,6 +510,26 @@ def test_full_queue_answers_429(db_url: str) -> None:
         server.stop()
 
 
+def test_jobs_list_pages_and_leaves_histories_out(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 1}
+    ids = [c["alice"].post(f"{API}/jobs", json=spec).json()["id"] for _ in range(3)]
+    for job_id in ids:
+        wait_for(c["alice"], job_id, {"succeeded"})
+    full = c["alice"].get(f"{API}/jobs").json()
+    assert [j["id"] for j in full] == ids and all(len(j["history"]) == 2 for j in full)
+    page = c["alice"].get(f"{API}/jobs", params={"limit": 2}).json()
+    assert [j["id"] for j in page] == ids[:2]
+    rest = c["alice"].get(f"{API}/jobs", params={"limit": 2, "after_id": ids[1]}).json()
+    assert [j["id"] for j in rest] == ids[2:]
+    assert c["alice"].get(f"{API}/jobs", params={"after_id": ids[2]}).json() == []
+    brief = c["alice"].get(f"{API}/jobs", params={"history": "false"}).json()
+    assert [j["history"] for j in brief] == [None] * 3
+    assert [{**j, "history": None} for j in full] == brief
+    assert c["bob"].get(f"{API}/jobs", params={"limit": 2}).json() == []
+
+
 BAD_REQUESTS = [
     ("post", "/patients", {"code": "X", "mass_kg": "nan", "height_m": 1.7}, "mass_kg"),
     ("post", "/patients", {"code": "X", "mass_kg": 500, "height_m": 1.7}, "mass_kg"),
@@ -537,6 +557,10 @@ BAD_REQUESTS = [
     ("get", "/patients/100000000000000000000", None, "patient_id"),
     ("get", "/jobs/0", None, "job_id"),
     ("get", "/jobs?status=paused", None, "status"),
+    ("get", "/jobs?limit=0", None, "limit"),
+    ("get", "/jobs?limit=1001", None, "limit"),
+    ("get", "/jobs?after_id=0", None, "after_id"),
+    ("get", "/jobs?history=maybe", None, "history"),
     # PostgreSQL cannot store a NUL character: refused alike on both databases
     ("post", "/patients", {"code": "N", "mass_kg": 70, "height_m": 1.7, "notes": "\x00"}, "notes"),
     ("patch", "/patients/{pid}", {"notes": "a\x00b"}, "notes"),

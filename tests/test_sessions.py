@@ -520,6 +520,10 @@ def test_job_status_transitions(db: Database) -> None:
     never_ran = jobs.create_job(db, alice, LearnSpec())  # e.g. its checkpoint would not load
     assert jobs.set_status(db, never_ran.id, "failed", error="bad checkpoint").status == "failed"
     assert [j.status for j in jobs.list_jobs(db, alice, status="cancelled")] == ["cancelled"]
+    assert [j.id for j in jobs.list_jobs(db, alice, after_id=job.id, limit=1)] == [never_ran.id]
+    for bad in ({"limit": 0}, {"limit": True}, {"limit": 1001}, {"after_id": 0}):
+        with pytest.raises(Invalid, match=f"^{next(iter(bad))} must be"):
+            jobs.list_jobs(db, alice, **bad)
 
 
 def test_mark_interrupted_on_startup(db: Database) -> None:

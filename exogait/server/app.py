@@ -39,7 +39,15 @@ from exogait.models.trajectory import JOINTS, cycle_spec, gait_cycle_of
 from exogait.server import schemas
 from exogait.server.jobs import JobQueue, QueueFull, launch
 from exogait.server.runner import UpdateEvent
-from exogait.sessions import Conflict, Database, Forbidden, Invalid, NotFound, open_database
+from exogait.sessions import (
+    Conflict,
+    Database,
+    Forbidden,
+    Invalid,
+    NotFound,
+    open_database,
+    validate,
+)
 from exogait.sessions import episodes as episode_store
 from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
@@ -461,7 +469,7 @@ def create_app(
         st: StateDep,
         user: UserDep,
         patient_id: PatientFilter = None,
-        limit: Annotated[int, Query(ge=1, le=episode_store.MAX_LIST)] = 100,
+        limit: Annotated[int, Query(ge=1, le=validate.MAX_LIST)] = 100,
     ) -> list[schemas.EpisodeOut]:
         """The stored episodes you may see (yours, those run on your patients; an admin:
         all), newest first."""
@@ -521,13 +529,29 @@ def create_app(
         user: UserDep,
         status: Annotated[schemas.JobStatus | None, Query()] = None,
         patient_id: PatientFilter = None,
+        after_id: Annotated[
+            int | None, Query(ge=1, le=MAX_ID, description="only jobs with a larger id")
+        ] = None,
+        limit: Annotated[
+            int | None, Query(ge=1, le=validate.MAX_LIST, description="at most this many")
+        ] = None,
+        history: Annotated[
+            bool, Query(description="false: leave each job's history out (it is null)")
+        ] = True,
     ) -> list[schemas.JobOut]:
         """The jobs you may see (yours, those run on your patients; an admin: all), oldest
-        first; ``status`` and ``patient_id`` keep only those jobs."""
+        first; ``status`` and ``patient_id`` keep only those jobs. Page through them with
+        ``limit`` and ``after_id`` (the last id of the previous page)."""
         rows = await run_in_threadpool(
-            lambda: job_store.list_jobs(st.db, user, status=status, patient_id=patient_id)
+            lambda: job_store.list_jobs(
+                st.db, user, status=status, patient_id=patient_id, after_id=after_id, limit=limit
+            )
         )
-        return [job_out(j) for j in rows]
+        jobs = [job_out(j) for j in rows]
+        if not history:
+            for job in jobs:
+                job.history = None
+        return jobs
 
     @api.get("/jobs/{job_id}")
     async def get_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:

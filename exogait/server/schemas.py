@@ -179,7 +179,8 @@ class JobOut(BaseModel):
     status: JobStatus
     patient_id: int | None
     spec: dict[str, Any]
-    history: list[dict[str, Any]]
+    history: list[dict[str, Any]] | None
+    """One record per completed update; null only in ``GET /jobs?history=false``."""
     result: dict[str, Any] | None
     error: str | None
     created_at: datetime

@@ -18,8 +18,6 @@ from exogait.sessions.db import Database
 from exogait.sessions.errors import Invalid
 from exogait.sessions.tables import Episode, User, utcnow
 
-MAX_LIST = 1000
-
 
 def create_episode(
     db: Database,
@@ -66,13 +64,11 @@ def list_episodes(
 ) -> list[Episode]:
     """The newest episodes the actor may see, newest first, at most ``limit``."""
     validate.actor(actor)
-    if isinstance(limit, bool) or not isinstance(limit, int) or not 1 <= limit <= MAX_LIST:
-        raise Invalid(f"limit must be an integer in [1, {MAX_LIST}], got {limit!r}")
     query = (
         select(Episode)
         .where(patients.records_visible(actor, Episode))
         .order_by(Episode.id.desc())
-        .limit(limit)
+        .limit(validate.limit(limit))
     )
     if patient_id is not None:
         query = query.where(Episode.patient_id == validate.identifier("patient_id", patient_id))

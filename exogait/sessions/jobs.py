@@ -113,15 +113,21 @@ def list_jobs(
     *,
     status: str | None = None,
     patient_id: int | None = None,
+    after_id: int | None = None,
+    limit: int | None = None,
 ) -> list[Job]:
     """The jobs the actor may see (``patients.record_visible``), oldest first, optionally
-    filtered."""
+    filtered; a page of them with ``after_id`` (those with a larger id) and ``limit``."""
     validate.actor(actor)
     query = select(Job).where(patients.records_visible(actor, Job)).order_by(Job.id)
     if status is not None:
         query = query.where(Job.status == validate.choice("status", status, JOB_STATUSES))
     if patient_id is not None:
         query = query.where(Job.patient_id == validate.identifier("patient_id", patient_id))
+    if after_id is not None:
+        query = query.where(Job.id > validate.identifier("after_id", after_id))
+    if limit is not None:
+        query = query.limit(validate.limit(limit))
     with db.read() as session:
         return list(session.scalars(query))
 

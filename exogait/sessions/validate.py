@@ -13,12 +13,21 @@ from exogait.sessions.tables import User
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._@-]{0,63}")
 MAX_NOTES = 10_000
+MAX_LIST = 1000
+"""The most rows one list call returns when asked for a ``limit``."""
 
 
 def identifier(name: str, value: object) -> int:
     """A row id: an int >= 1 (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise Invalid(f"{name} must be an integer id >= 1, got {value!r}")
+    return value
+
+
+def limit(value: object) -> int:
+    """How many rows a list may return: an int in [1, MAX_LIST]."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_LIST:
+        raise Invalid(f"limit must be an integer in [1, {MAX_LIST}], got {value!r}")
     return value
 
 
