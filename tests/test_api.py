@@ -210,7 +210,9 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     assert r.status_code == 202, r.text
     job_id = r.json()["id"]
     events = sse_events(c["alice"], job_id)
+    assert events[0] == ("started", {"type": "started", "n_updates": 2})
     updates = [e for k, e in events if k == "update"]
+    assert [k for k, _ in events] == ["started"] + ["update"] * len(updates) + ["end"]
     assert [e["index"] for e in updates] == list(range(len(updates)))
     assert events[-1][0] == "end" and events[-1][1]["status"] == "succeeded"
     job = wait_for(c["alice"], job_id, {"succeeded"})
@@ -230,9 +232,10 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     assert old == manual | {"is_active": False}
     # a finished job's events replay from the database
     replay = sse_events(c["alice"], job_id)
-    assert [k for k, _ in replay] == ["update"] * len(updates) + ["end"]
+    assert [k for k, _ in replay] == ["started"] + ["update"] * len(updates) + ["end"]
     # a client reconnecting after update 0 gets the rest
     rest = sse_events(c["alice"], job_id, last_event_id=0)
+    assert [k for k, _ in rest] == ["update"] * (len(updates) - 1) + ["end"]
     assert [e["index"] for k, e in rest if k == "update"] == list(range(1, len(updates)))
     timing = {"elapsed_s", "eta_s", "stop_reason"}
     for live, stored in zip(updates, (e for k, e in replay if k == "update"), strict=True):

@@ -606,7 +606,8 @@ def create_app(
         user: UserDep,
         last_event_id: Annotated[int | None, Header(ge=-1)] = None,
     ) -> StreamingResponse:
-        """Server-Sent Events: the updates so far and each new one, then an ``end`` event.
+        """Server-Sent Events: ``started`` when the job starts running, the updates so far
+        and each new one, then an ``end`` event.
 
         Each update's SSE id is its index: a client that reconnects with ``Last-Event-ID``
         (browsers' EventSource do) gets only the updates after that one."""
@@ -623,6 +624,8 @@ def create_app(
         async def stream() -> AsyncIterator[str]:
             if events is None:  # finished before we asked: replay the stored history
                 spec = LearnSpec.from_dict(job.spec)
+                if job.started_at is not None and seen < 0:
+                    yield sse("started", {"type": "started", "n_updates": spec.n_updates})
                 for i, record in enumerate(job.history):
                     if i <= seen:
                         continue
@@ -642,6 +645,8 @@ def create_app(
                 if event is None:
                     return
                 if event["type"] == "update" and event["index"] <= seen:
+                    continue
+                if event["type"] == "started" and seen >= 0:  # seen before the reconnect
                     continue
                 yield sse(event["type"], event)
 

@@ -314,6 +314,7 @@ class JobQueue:
                 if entry.cancelled or self._stopping:
                     job.cancel()
             self.store.started(job_id)
+            self._publish(entry, {"type": "started", "n_updates": entry.spec.n_updates})
             learner = job.run()
             best = learner.result
             result = {

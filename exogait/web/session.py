@@ -427,6 +427,8 @@ class LiveSession:
             )
             self.play_best.disabled = False
             self._redraw_landscape()
+        elif event["type"] == "started":
+            self.job_text.content = f"job {job_id}: running, waiting for its first update"
         elif event["type"] == "end":
             status = event["status"]
             self.cancel.disabled = True
