@@ -457,6 +457,36 @@ def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> No
     assert job_store.load_job(db, waiting.id).status == "cancelled"  # a cancel stays a cancel
 
 
+def test_a_resume_racing_the_end_of_a_cancel_keeps_its_entry(db: Database) -> None:
+    """A job resumed in the moment between its cancel being recorded and its old stream
+    ending (another API request) is still held by the queue: cancellable and followable."""
+    user, _ = user_store.create_user(db, "fay", "clinician")
+    spec = LearnSpec(n_steps=2, n_rollouts=2, n_updates=30)
+
+    class ResumeAtOnce(DatabaseJobStore):
+        def finished(self, job_id: int, status: str, result, error) -> None:
+            super().finished(job_id, status, result, error)
+            if status == "cancelled" and not resumed:
+                resumed.append(job_id)
+                job_store.set_status(db, job_id, "queued")
+                queue.submit(job_id, spec)
+
+    resumed: list[int] = []
+    queue = JobQueue(ResumeAtOnce(db), workers=1)
+    try:
+        blocker = job_store.create_job(db, user, spec)
+        queue.submit(blocker.id, spec)
+        waiting = job_store.create_job(db, user, spec)
+        queue.submit(waiting.id, spec)
+        assert queue.cancel(waiting.id)  # recorded at once, and resumed inside that
+        assert resumed == [waiting.id] and queue.active(waiting.id)
+        assert queue.subscribe(waiting.id) is not None
+        assert queue.cancel(blocker.id) and queue.cancel(waiting.id)
+    finally:
+        queue.close()
+    assert job_store.load_job(db, waiting.id).status == "cancelled"
+
+
 def test_full_queue_answers_429(db_url: str) -> None:
     token = add_user(db_url, "carol", "clinician")
     server = Server(db_url, queue_size=1)

@@ -259,8 +259,9 @@ class JobQueue:
         with self._lock:
             if event is not None:
                 entry.events.append(event)
-            if event is None:
-                self._entries.pop(entry.job_id, None)
+            if event is None and self._entries.get(entry.job_id) is entry:
+                # (a resumption of the same job may already have its own entry)
+                del self._entries[entry.job_id]
             for q in entry.subscribers:
                 q.put(event)
 
