@@ -487,6 +487,44 @@ def test_a_resume_racing_the_end_of_a_cancel_keeps_its_entry(db: Database) -> No
     assert job_store.load_job(db, waiting.id).status == "cancelled"
 
 
+def test_a_cancel_while_the_runner_sets_a_job_up_ends_it_before_it_runs(
+    db: Database, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The user's cancel lands after the worker took the job from the queue but before it
+    started: the job ends cancelled without running, and the cancel says it was taken."""
+    import exogait.server.jobs as queue_module
+
+    user, _ = user_store.create_user(db, "gus", "clinician")
+    spec = LearnSpec(n_steps=2, n_rollouts=2, n_updates=30)
+    job = job_store.create_job(db, user, spec)
+    outcomes, streams = [], []
+    real = queue_module.LearningJob
+
+    def set_up(*args, **kwargs):  # in the worker, after it took the job from the queue
+        streams.append(queue.subscribe(job.id))
+        outcomes.append(queue.cancel(job.id))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(queue_module, "LearningJob", set_up)
+    queue = JobQueue(DatabaseJobStore(db), workers=1)
+    try:
+        queue.submit(job.id, spec)
+        deadline = time.monotonic() + 60
+        while not streams:
+            assert time.monotonic() < deadline, "the worker did not take the job"
+            time.sleep(0.01)
+        assert streams[0] is not None
+        got = []
+        while (event := streams[0].get(timeout=60)) is not None:
+            got.append(event)
+    finally:
+        queue.close()
+    assert outcomes == ["requested"]
+    assert got == [{"type": "end", "status": "cancelled"}]
+    stored = job_store.load_job(db, job.id)
+    assert (stored.status, stored.started_at, stored.history) == ("cancelled", None, [])
+
+
 def test_full_queue_answers_429(db_url: str) -> None:
     token = add_user(db_url, "carol", "clinician")
     server = Server(db_url, queue_size=1)
@@ -534,7 +572,10 @@ def test_full_queue_answers_429(db_url: str) -> None:
             # A running one ends after its update in progress: 202, and the job says so.
             cancel = c.post(f"{API}/jobs/{first.json()['id']}/cancel")
             assert cancel.status_code == 202, cancel.text
-            assert cancel.json()["status"] == "running" and cancel.json()["cancel_requested"]
+            # (cancelled already if its update in progress ended since: a small window)
+            status = cancel.json()["status"]
+            assert status in ("running", "cancelled")
+            assert cancel.json()["cancel_requested"] == (status == "running")
             job = c.get(f"{API}/jobs/{first.json()['id']}").json()
             assert job["cancel_requested"] == (job["status"] == "running")
             job = wait_for(c, first.json()["id"], {"cancelled"}, 120)

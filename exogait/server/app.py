@@ -487,7 +487,9 @@ def create_app(
 
     def job_out(job: Any) -> schemas.JobOut:
         out = schemas.JobOut.model_validate(job)
-        out.cancel_requested = job.status == "running" and app.state.exogait.jobs.cancelling(job.id)
+        out.cancel_requested = job.status in ("queued", "running") and (
+            app.state.exogait.jobs.cancelling(job.id)
+        )
         return out
 
     def require_job(st: State, user: User, job_id: int) -> Any:
@@ -564,15 +566,16 @@ def create_app(
     async def cancel_job(
         job_id: Id, st: StateDep, user: UserDep, response: Response
     ) -> schemas.JobOut:
-        """Cancel a job: a waiting (or interrupted) one is ``cancelled`` at once (200); a
-        running one ends after its update in progress (202, ``cancel_requested``)."""
+        """Cancel a job: a waiting (or interrupted) one is ``cancelled`` at once (200); one
+        the runner has (running, or starting) ends after its update in progress or before its
+        first (202, ``cancel_requested``)."""
         job = await run_in_threadpool(require_job, st, user, job_id)
-        if job.status in ("queued", "running") and await run_in_threadpool(st.jobs.cancel, job_id):
-            job = await run_in_threadpool(require_job, st, user, job_id)
-            out = job_out(job)
-            if out.cancel_requested:
-                response.status_code = 202
-            return out
+        if job.status in ("queued", "running"):
+            outcome = await run_in_threadpool(st.jobs.cancel, job_id)
+            if outcome is not None:
+                if outcome == "requested":
+                    response.status_code = 202
+                return job_out(await run_in_threadpool(require_job, st, user, job_id))
         if job.status == "interrupted":
             job = await run_in_threadpool(job_store.set_status, st.db, job_id, "cancelled")
             return job_out(job)

@@ -21,7 +21,7 @@ import queue
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec
@@ -41,6 +41,10 @@ STOPPING = {
     "interrupted (resumable) unless it finished first; its status says which",
 }
 """The last event of every stream open when the server stops."""
+
+
+CancelOutcome = Literal["cancelled", "requested"]
+"""What ``JobQueue.cancel`` did: ended a waiting job, or asked the running one to stop."""
 
 
 class QueueFull(Exception):
@@ -163,27 +167,33 @@ class JobQueue:
         landscape); the results come back in the order of ``specs``."""
         return self._pool.walk(specs)
 
-    def cancel(self, job_id: int) -> bool:
-        """Cancel a queued or running job; False if this queue does not hold it.
+    def cancel(self, job_id: int) -> CancelOutcome | None:
+        """Cancel a queued or running job; None if this queue does not hold it.
 
-        A waiting job is recorded ``cancelled`` before this returns (its stream ends); a
-        running one stops after its update in progress (``cancelling`` says so until then).
+        ``"cancelled"``: the job was waiting and is recorded cancelled (its stream ended)
+        before this returns. ``"requested"``: the worker has it; it ends ``cancelled`` after
+        its update in progress, or before it starts (``cancelling`` says so until then).
         """
         with self._lock:
             entry = self._entries.get(job_id)
             if entry is None:
-                return False
+                return None
             entry.cancelled = True
             if entry.job is not None:
                 entry.job.cancel()
             waiting = not entry.claimed
             entry.claimed = True
-        if waiting:
+        if not waiting:
+            return "requested"
+        try:
             self._end_cancelled(entry)
-        return True
+        finally:
+            entry.checkpoint = None  # it stays in the worker's queue until its turn: travel light
+            entry.events.clear()
+        return "cancelled"
 
     def cancelling(self, job_id: int) -> bool:
-        """Whether a cancel of this running job was taken and has not yet taken effect."""
+        """Whether a cancel of this job was taken and has not yet taken effect."""
         with self._lock:
             entry = self._entries.get(job_id)
             return entry is not None and entry.cancelled
@@ -312,8 +322,13 @@ class JobQueue:
             )
             with self._lock:
                 entry.job = job
-                if entry.cancelled or self._stopping:
+                cancelled_before_start = entry.cancelled
+                if self._stopping:
                     job.cancel()
+            if cancelled_before_start:  # by its user while the job was being set up
+                self.store.finished(job_id, "cancelled", None, None)
+                self._publish(entry, {"type": "end", "status": "cancelled"})
+                return
             self.store.started(job_id)
             self._publish(entry, {"type": "started", "n_updates": entry.spec.n_updates})
             learner = job.run()

@@ -21,6 +21,7 @@ signed in through ``/live/`` like a clinician. Two figures:
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import statistics
@@ -93,14 +94,16 @@ def lower_browser_priority() -> int:
         try:
             if not os.path.basename(os.readlink(f"/proc/{pid}/exe")).startswith("chromium"):
                 continue  # Playwright's driver, which counts the frames, keeps its priority
-            group = _autogroup(pid)
-            if group is not None and group != own_group:
-                with open(f"/proc/{pid}/autogroup", "w") as f:
-                    f.write(str(LOWEST_PRIORITY))
-            for tid in os.listdir(f"/proc/{pid}/task"):
-                os.setpriority(os.PRIO_PROCESS, int(tid), LOWEST_PRIORITY)
-        except OSError:  # a process or thread that ended meanwhile
+            threads = os.listdir(f"/proc/{pid}/task")
+        except OSError:  # a process that ended meanwhile
             continue
+        group = _autogroup(pid)
+        if group is not None and group != own_group:
+            with contextlib.suppress(OSError), open(f"/proc/{pid}/autogroup", "w") as f:
+                f.write(str(LOWEST_PRIORITY))
+        for tid in threads:
+            with contextlib.suppress(OSError):  # a thread that ended meanwhile
+                os.setpriority(os.PRIO_PROCESS, int(tid), LOWEST_PRIORITY)
         done += 1
     return done
 

@@ -362,7 +362,8 @@ class LiveSession:
         self._follow(job.id)
 
     def _cancel_learning(self) -> None:
-        if self.job_id is not None and self.ctx.jobs.cancel(self.job_id):
+        # A waiting job is cancelled at once, and its end event says so.
+        if self.job_id is not None and self.ctx.jobs.cancel(self.job_id) == "requested":
             self.job_text.content = f"job {self.job_id}: cancelling after this update…"
 
     def _job_queued(self, job_id: int) -> None:
