@@ -602,6 +602,10 @@ def test_jobs_list_pages_and_leaves_histories_out(stack) -> None:
     assert [j["history"] for j in brief] == [None] * 3
     assert [{**j, "history": None} for j in full] == brief
     assert c["bob"].get(f"{API}/jobs", params={"limit": 2}).json() == []
+    # only the list's histories may be null
+    schemas_ = c["alice"].get("/openapi.json").json()["components"]["schemas"]
+    assert schemas_["JobOut"]["properties"]["history"]["type"] == "array"
+    assert {"type": "null"} in schemas_["JobListed"]["properties"]["history"]["anyOf"]
 
 
 BAD_REQUESTS = [

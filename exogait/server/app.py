@@ -485,8 +485,8 @@ def create_app(
 
     # -- jobs --------------------------------------------------------------------------------
 
-    def job_out(job: Any) -> schemas.JobOut:
-        out = schemas.JobOut.model_validate(job)
+    def job_out(job: Any, model: type[schemas.JobOut] = schemas.JobOut) -> schemas.JobOut:
+        out = model.model_validate(job)
         out.cancel_requested = job.status in ("queued", "running") and (
             app.state.exogait.jobs.cancelling(job.id)
         )
@@ -540,7 +540,7 @@ def create_app(
         history: Annotated[
             bool, Query(description="false: leave each job's history out (it is null)")
         ] = True,
-    ) -> list[schemas.JobOut]:
+    ) -> list[schemas.JobListed]:
         """The jobs you may see (yours, those run on your patients; an admin: all), oldest
         first; ``status`` and ``patient_id`` keep only those jobs. Page through them with
         ``limit`` and ``after_id`` (the last id of the previous page)."""
@@ -549,7 +549,7 @@ def create_app(
                 st.db, user, status=status, patient_id=patient_id, after_id=after_id, limit=limit
             )
         )
-        jobs = [job_out(j) for j in rows]
+        jobs = [job_out(j, schemas.JobListed) for j in rows]
         if not history:
             for job in jobs:
                 job.history = None

@@ -179,8 +179,8 @@ class JobOut(BaseModel):
     status: JobStatus
     patient_id: int | None
     spec: dict[str, Any]
-    history: list[dict[str, Any]] | None
-    """One record per completed update; null only in ``GET /jobs?history=false``."""
+    history: list[dict[str, Any]]
+    """One record per completed update."""
     result: dict[str, Any] | None
     error: str | None
     created_at: datetime
@@ -188,6 +188,12 @@ class JobOut(BaseModel):
     finished_at: datetime | None = None
     cancel_requested: bool = False
     """True while a running job has been cancelled and is finishing its update in progress."""
+
+
+class JobListed(JobOut):
+    """A job in ``GET /jobs``: its history is null there with ``?history=false``."""
+
+    history: list[dict[str, Any]] | None  # type: ignore[assignment]
 
 
 class JobSaveProfile(Strict):
