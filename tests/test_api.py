@@ -144,6 +144,15 @@ def test_patient_crud_and_soft_delete(stack) -> None:
     assert c["alice"].delete(f"{API}/patients/{p['id']}").status_code == 204
     assert c["alice"].get(f"{API}/patients").json() == []
     assert c["alice"].get(f"{API}/patients/{p['id']}").status_code == 404
+    # a deleted patient is found again, and restored
+    listed = c["alice"].get(f"{API}/patients", params={"include_deleted": "true"}).json()
+    assert [(q["id"], q["deleted_at"] is not None) for q in listed] == [(p["id"], True)]
+    assert c["bob"].post(f"{API}/patients/{p['id']}/restore").status_code == 404
+    r = c["alice"].post(f"{API}/patients/{p['id']}/restore")
+    assert r.status_code == 200 and r.json()["deleted_at"] is None, r.text
+    assert c["alice"].get(f"{API}/patients/{p['id']}").json()["mass_kg"] == 80
+    r = c["alice"].post(f"{API}/patients/{p['id']}/restore")
+    assert r.status_code == 409 and r.json()["detail"] == f"patient {p['id']} is not deleted"
 
 
 def test_profiles_are_versioned_and_trajectory(stack) -> None:

@@ -294,6 +294,29 @@ def test_soft_delete_hides_the_patient_but_keeps_the_row(db: Database) -> None:
             change()
 
 
+def test_a_deleted_patient_can_be_restored_by_who_may_see_it(db: Database) -> None:
+    alice, bob, root = three_users(db)
+    patient = new_patient(db, alice)
+    new_version(db, alice, patient.id, 1.5)
+    with pytest.raises(Conflict, match=f"patient {patient.id} is not deleted"):
+        patients.restore_patient(db, alice, patient.id)
+    patients.delete_patient(db, alice, patient.id)
+    with pytest.raises(NotFound):
+        patients.restore_patient(db, bob, patient.id)  # not bob's: as if it did not exist
+    restored = patients.restore_patient(db, root, patient.id)
+    assert restored.deleted_at is None
+    assert [p.id for p in patients.list_patients(db, alice)] == [patient.id]
+    assert len(profiles.list_versions(db, alice, patient.id)) == 1  # its profiles are back
+    patients.update_patient(db, alice, patient.id, mass_kg=80.0)  # and it is live again
+    entries = audit.list_entries(db, entity="patient", entity_id=patient.id)
+    assert [(e.action, e.actor_id) for e in entries][-3:] == [
+        ("delete", alice.id),
+        ("restore", root.id),
+        ("update", alice.id),
+    ]
+    assert entries[-2].old["deleted_at"] is not None and entries[-2].new["deleted_at"] is None
+
+
 def test_patient_update_changes_fields_and_audits_old_and_new(db: Database) -> None:
     alice, _, root = three_users(db)
     patient = new_patient(db, alice, thigh_length_m=0.43)

@@ -304,8 +304,16 @@ def create_app(
         return patient_out(p)
 
     @api.get("/patients")
-    async def list_patients(st: StateDep, user: UserDep) -> list[schemas.PatientOut]:
-        rows = await run_in_threadpool(patient_store.list_patients, st.db, user)
+    async def list_patients(
+        st: StateDep,
+        user: UserDep,
+        include_deleted: Annotated[
+            bool, Query(description="true: deleted patients too (their deleted_at is set)")
+        ] = False,
+    ) -> list[schemas.PatientOut]:
+        rows = await run_in_threadpool(
+            lambda: patient_store.list_patients(st.db, user, include_deleted=include_deleted)
+        )
         return [patient_out(p) for p in rows]
 
     @api.get("/patients/{patient_id}")
@@ -328,6 +336,13 @@ def create_app(
         await run_in_threadpool(require_patient, st, user, patient_id)
         await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
         return Response(status_code=204)
+
+    @api.post("/patients/{patient_id}/restore")
+    async def restore_patient(patient_id: Id, st: StateDep, user: UserDep) -> schemas.PatientOut:
+        """Undo a delete: the patient and its profiles are back (409 if it is not deleted)."""
+        return patient_out(
+            await run_in_threadpool(patient_store.restore_patient, st.db, user, patient_id)
+        )
 
     # -- profiles ----------------------------------------------------------------------------
 

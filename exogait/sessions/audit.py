@@ -17,7 +17,7 @@ from exogait.sessions.db import Database
 from exogait.sessions.errors import Invalid
 from exogait.sessions.tables import AUDIT_ENTITIES, AuditEntry, User, utcnow
 
-ACTIONS = ("create", "update", "delete", "activate")
+ACTIONS = ("create", "update", "delete", "restore", "activate")
 
 
 def record(

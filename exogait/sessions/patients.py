@@ -240,3 +240,22 @@ def delete_patient(db: Database, actor: User, patient_id: int) -> Patient:
         session.flush()
         audit.record(session, actor, "patient", patient.id, "delete", old, snapshot(patient))
     return patient
+
+
+def restore_patient(db: Database, actor: User, patient_id: int) -> Patient:
+    """Undo a soft delete: the patient, with its profiles, is listed and served again.
+
+    ``NotFound`` if the actor may not see it; ``Conflict`` if it is not deleted.
+    """
+    validate.actor(actor)
+    with db.write() as session:
+        patient = find(session, actor, patient_id, include_deleted=True, lock=True)
+        if patient is None:
+            raise NotFound(f"no patient {patient_id}")
+        if not patient.deleted:
+            raise Conflict(f"patient {patient_id} is not deleted")
+        old = snapshot(patient)
+        patient.deleted_at = None
+        session.flush()
+        audit.record(session, actor, "patient", patient.id, "restore", old, snapshot(patient))
+    return patient
