@@ -37,7 +37,7 @@ from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
 from exogait.models.trajectory import JOINTS, cycle_spec, gait_cycle_of
 from exogait.server import schemas
-from exogait.server.jobs import JobQueue, QueueFull, launch
+from exogait.server.jobs import JobQueue, QueueFull, launch, started_event
 from exogait.server.runner import UpdateEvent
 from exogait.sessions import (
     Conflict,
@@ -643,7 +643,7 @@ def create_app(
             if events is None:  # finished before we asked: replay the stored history
                 spec = LearnSpec.from_dict(job.spec)
                 if job.started_at is not None and seen < 0:
-                    yield sse("started", {"type": "started", "n_updates": spec.n_updates})
+                    yield sse("started", started_event(spec))
                 for i, record in enumerate(job.history):
                     if i <= seen:
                         continue

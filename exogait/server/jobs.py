@@ -47,6 +47,11 @@ CancelOutcome = Literal["cancelled", "requested"]
 """What ``JobQueue.cancel`` did: ended a waiting job, or asked the running one to stop."""
 
 
+def started_event(spec: LearnSpec) -> dict[str, Any]:
+    """The event of a job leaving the queue to run (streamed live, and in replays)."""
+    return {"type": "started", "n_updates": spec.n_updates}
+
+
 class QueueFull(Exception):
     """The job queue has no room; try again later."""
 
@@ -326,11 +331,9 @@ class JobQueue:
                 if self._stopping:
                     job.cancel()
             if cancelled_before_start:  # by its user while the job was being set up
-                self.store.finished(job_id, "cancelled", None, None)
-                self._publish(entry, {"type": "end", "status": "cancelled"})
-                return
+                raise Cancelled()
             self.store.started(job_id)
-            self._publish(entry, {"type": "started", "n_updates": entry.spec.n_updates})
+            self._publish(entry, started_event(entry.spec))
             learner = job.run()
             best = learner.result
             result = {
