@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -393,3 +394,12 @@ def test_a_mistyped_database_path_is_an_error_not_a_new_database(tmp_path: Path)
     out = run("users", "list", env={"HOME": str(tmp_path), "EXOGAIT_DATABASE_URL": ""})
     assert out.returncode == 0, out.stderr
     assert (tmp_path / ".local/share/exogait/exogait.sqlite3").is_file()
+
+
+def test_bench_episode_prints_its_figures_and_the_physics_ceiling() -> None:
+    out = run("bench", "episode", "--steps", "1", "--repeats", "1")
+    assert out.returncode == 0, out.stderr
+    ratio = re.search(r"runner / raw: ([0-9.]+)", out.stdout)
+    ceiling = re.search(r"raw mj_step alone: ([0-9]+)x real time", out.stdout)
+    assert ratio and ceiling, out.stdout
+    assert float(ratio.group(1)) > 0 and int(ceiling.group(1)) > 0

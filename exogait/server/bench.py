@@ -12,11 +12,13 @@ import numpy as np
 from exogait.models.controller import CONTROL_PERIOD_STEPS
 from exogait.models.episode import (
     SETTLE_S,
+    EpisodeResult,
     EpisodeSpec,
     heha_for,
     run_episode,
     standing_pose,
 )
+from exogait.models.heha import HEHA
 from exogait.models.learning import LearnSpec
 from exogait.server.runner import EpisodePool, LearningJob
 
@@ -28,45 +30,67 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def _walk_recording_controls(spec: EpisodeSpec) -> tuple[EpisodeResult, list[np.ndarray]]:
+    """Walk ``spec`` and keep the actuator commands of every control tick."""
+    controls: list[np.ndarray] = []
+    result = run_episode(spec, on_tick=lambda d: controls.append(d.ctrl.copy()))
+    return result, controls
+
+
+def raw_step_rate(heha: HEHA, episodes: list[list[np.ndarray]]) -> float:
+    """Raw ``mj_step`` steps/s of ``heha``'s model replaying recorded controls open loop.
+
+    Each episode's commands are replayed from the standing pose with no controller, sensing
+    or metrics: what the physics alone costs for the same motion.
+    """
+    model = heha.model
+    data = mujoco.MjData(model)
+    steps = 0
+    start = time.perf_counter()
+    for controls in episodes:
+        standing_pose(heha, data)
+        for ctrl in controls:
+            data.ctrl[:] = ctrl
+            mujoco.mj_step(model, data, nstep=CONTROL_PERIOD_STEPS)
+        steps += len(controls) * CONTROL_PERIOD_STEPS
+    return steps / (time.perf_counter() - start)
+
+
 def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
     """Time ``repeats`` episodes, then raw ``mj_step`` replaying their controls open loop.
 
     The baseline steps the same compiled model through the same sequence of actuator
     commands with no controller, sensing or metrics, so the ratio is the share of the
-    episode runner's time that is physics.
+    episode runner's time that is physics, and the raw rate times the timestep is the most
+    any runner of this model at this timestep can reach on this machine.
     """
     heha = heha_for(spec.patient, float(spec.slope_deg))
     model = heha.model
     run_episode(spec)  # warm up: the model compile and DMP fit are cached
-    controls: list[np.ndarray] = []
+    recorded: list[list[np.ndarray]] = []
     wall = 0.0
     sim = 0.0
     for _ in range(repeats):
-        controls.clear()
         start = time.perf_counter()
-        result = run_episode(spec, on_tick=lambda d: controls.append(d.ctrl.copy()))
+        result, controls = _walk_recording_controls(spec)
         wall += time.perf_counter() - start
         sim += result.sim_time_s
+        recorded.append(controls)
     # The runner also settles the HEHA before its first step: count those physics steps too.
     runner_steps = (sim + repeats * SETTLE_S) / model.opt.timestep
-    data = mujoco.MjData(model)
-    raw_steps = 0
-    start = time.perf_counter()
-    for _ in range(repeats):
-        standing_pose(heha, data)
-        for ctrl in controls:
-            data.ctrl[:] = ctrl
-            mujoco.mj_step(model, data, nstep=CONTROL_PERIOD_STEPS)
-        raw_steps += len(controls) * CONTROL_PERIOD_STEPS
-    raw_wall = time.perf_counter() - start
+    raw_rate = raw_step_rate(heha, recorded)
     runner_rate = runner_steps / wall
-    raw_rate = raw_steps / raw_wall
+    dt = model.opt.timestep
     yield f"episodes: {repeats} x {spec.n_steps} steps on {spec.slope_deg:g} deg, m = {result.m}"
     yield f"simulated time per wall time: {sim / wall:.0f}x real time (goal >= 200x)"
     yield f"episode runner: {runner_rate:,.0f} physics steps/s"
     yield f"raw mj_step, same model and controls: {raw_rate:,.0f} steps/s"
     yield f"runner / raw: {runner_rate / raw_rate:.2f} (goal >= 0.5)"
-    yield f"(timestep {model.opt.timestep * 1000:g} ms, controller every {CONTROL_PERIOD_STEPS})"
+    yield (
+        f"raw mj_step alone: {raw_rate * dt:.0f}x real time, the ceiling of any episode runner "
+        f"of this model at this timestep on this machine"
+    )
+    yield f"(timestep {dt * 1000:g} ms, controller every {CONTROL_PERIOD_STEPS})"
 
 
 def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
@@ -89,10 +113,15 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
             spec.episode(e.k, e.t) for u in learner.history for e in (u.evaluation, *u.rollouts)
         ]
         start = time.perf_counter()
-        for episode in sample:
-            run_episode(episode)
+        sim = sum(run_episode(episode).sim_time_s + SETTLE_S for episode in sample)
         one = (time.perf_counter() - start) / len(sample)
+        # Physics alone: the job's simulated seconds at raw mj_step's rate, replaying the
+        # controls of the job's final evaluation episode, shared among the workers.
+        heha = heha_for(spec.patient, float(spec.slope_deg))
+        final = spec.episode(learner.history[-1].evaluation.k, learner.history[-1].evaluation.t)
+        raw_rate = raw_step_rate(heha, [_walk_recording_controls(final)[1]])
     ideal = one * episodes / workers
+    floor = sim / heha.model.opt.timestep / raw_rate / workers
     yield (
         f"job: {len(learner.history) - 1} updates x ({spec.n_rollouts} + 1) episodes of "
         f"{spec.n_steps} steps on {spec.slope_deg:g} deg ({episodes} episodes), "
@@ -101,6 +130,10 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
     yield f"wall time: {wall:.1f} s on {workers} workers (goal <= 10 s)"
     yield f"one episode, serial: {one * 1000:.0f} ms; ideal {ideal:.1f} s"
     yield f"parallel efficiency: {ideal / wall:.0%} (goal >= 80%)"
+    yield (
+        f"physics alone: {floor:.1f} s (the job's {sim:,.0f} simulated s at raw mj_step's "
+        f"{raw_rate:,.0f} steps/s, on {workers} workers): the least this job can take here"
+    )
 
 
 def bench_api(seconds: float = 10.0, clients: int = 4) -> Iterator[str]:
