@@ -19,6 +19,7 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import event, inspect, text
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm.exc import DetachedInstanceError
 
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeSpec
@@ -547,6 +548,36 @@ def test_job_status_transitions(db: Database) -> None:
     for bad in ({"limit": 0}, {"limit": True}, {"limit": 1001}, {"after_id": 0}):
         with pytest.raises(Invalid, match=f"^{next(iter(bad))} must be"):
             jobs.list_jobs(db, alice, **bad)
+
+
+def test_a_job_listing_reads_no_checkpoint_and_no_history_unless_asked(db: Database) -> None:
+    alice, _, _ = three_users(db)
+    job = jobs.create_job(db, alice, LearnSpec(n_updates=3, seed=7))
+    jobs.set_status(db, job.id, "running")
+    records = [update_record(0)]
+    jobs.append_update(db, job.id, records[0].to_dict(), checkpoint_after(records))
+    selects: list[str] = []
+
+    def seen(conn, cursor, statement, *rest) -> None:
+        if statement.lstrip().upper().startswith("SELECT") and "jobs" in statement:
+            selects.append(statement)
+
+    event.listen(db.engine, "before_cursor_execute", seen)
+    try:
+        full = jobs.list_jobs(db, alice)
+        brief = jobs.list_jobs(db, alice, history=False)
+    finally:
+        event.remove(db.engine, "before_cursor_execute", seen)
+    assert len(selects) == 2
+    assert "jobs.history" in selects[0] and "jobs.checkpoint" not in selects[0]
+    assert "jobs.history" not in selects[1] and "jobs.checkpoint" not in selects[1]
+    assert full[0].history == [as_json(records[0].to_dict())]
+    assert (brief[0].id, brief[0].status, brief[0].spec) == (job.id, "running", full[0].spec)
+    assert repr(brief[0]) == f"Job(id={job.id}, status='running', updates=?)"
+    with pytest.raises(DetachedInstanceError):  # left out: never loaded behind the caller's back
+        brief[0].history  # noqa: B018
+    with pytest.raises(DetachedInstanceError):
+        full[0].checkpoint  # noqa: B018
 
 
 def test_mark_interrupted_on_startup(db: Database) -> None:

@@ -500,8 +500,14 @@ def create_app(
 
     # -- jobs --------------------------------------------------------------------------------
 
-    def job_out(job: Any, model: type[schemas.JobOut] = schemas.JobOut) -> schemas.JobOut:
-        out = model.model_validate(job)
+    def job_out(
+        job: Any, model: type[schemas.JobOut] = schemas.JobOut, history: bool = True
+    ) -> schemas.JobOut:
+        if history:
+            out = model.model_validate(job)
+        else:  # a listing that never loaded the history (``schemas.JobListed``)
+            fields = set(model.model_fields) - {"history", "cancel_requested"}
+            out = model.model_validate({**{f: getattr(job, f) for f in fields}, "history": None})
         out.cancel_requested = job.status in ("queued", "running") and (
             app.state.exogait.jobs.cancelling(job.id)
         )
@@ -561,14 +567,16 @@ def create_app(
         ``limit`` and ``after_id`` (the last id of the previous page)."""
         rows = await run_in_threadpool(
             lambda: job_store.list_jobs(
-                st.db, user, status=status, patient_id=patient_id, after_id=after_id, limit=limit
+                st.db,
+                user,
+                status=status,
+                patient_id=patient_id,
+                after_id=after_id,
+                limit=limit,
+                history=history,
             )
         )
-        jobs = [job_out(j, schemas.JobListed) for j in rows]
-        if not history:
-            for job in jobs:
-                job.history = None
-        return jobs
+        return [job_out(j, schemas.JobListed, history) for j in rows]
 
     @api.get("/jobs/{job_id}")
     async def get_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:

@@ -31,7 +31,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from sqlalchemy import select, update
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from exogait.models.learning import LearnSpec
 from exogait.sessions import patients, validate
@@ -115,11 +115,21 @@ def list_jobs(
     patient_id: int | None = None,
     after_id: int | None = None,
     limit: int | None = None,
+    history: bool = True,
 ) -> list[Job]:
     """The jobs the actor may see (``patients.record_visible``), oldest first, optionally
-    filtered; a page of them with ``after_id`` (those with a larger id) and ``limit``."""
+    filtered; a page of them with ``after_id`` (those with a larger id) and ``limit``.
+
+    A listing never reads the checkpoints, and with ``history=False`` not the histories
+    either: both grow with every update, and reading an attribute left out raises."""
     validate.actor(actor)
-    query = select(Job).where(patients.records_visible(actor, Job)).order_by(Job.id)
+    left_out = [Job.checkpoint] if history else [Job.checkpoint, Job.history]
+    query = (
+        select(Job)
+        .options(*(defer(column, raiseload=True) for column in left_out))
+        .where(patients.records_visible(actor, Job))
+        .order_by(Job.id)
+    )
     if status is not None:
         query = query.where(Job.status == validate.choice("status", status, JOB_STATUSES))
     if patient_id is not None:

@@ -24,6 +24,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    inspect,
     text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
@@ -173,7 +174,9 @@ class Job(Base):
         return LearnSpec.from_dict(self.spec)
 
     def __repr__(self) -> str:
-        return f"Job(id={self.id}, status={self.status!r}, updates={len(self.history)})"
+        # A listing may leave the history out (``jobs.list_jobs``): never load it for a repr.
+        updates = "?" if "history" in inspect(self).unloaded else len(self.history)
+        return f"Job(id={self.id}, status={self.status!r}, updates={updates})"
 
 
 class Profile(Base):

@@ -384,8 +384,8 @@ class LiveSession:
         row = self.patient_row()
         if row is None:
             return
-        for job in job_store.list_jobs(self.ctx.db, self.user):
-            if job.patient_id == row.id and self.ctx.jobs.active(job.id):
+        for job in job_store.list_jobs(self.ctx.db, self.user, patient_id=row.id, history=False):
+            if self.ctx.jobs.active(job.id):
                 self._follow(job.id)
                 return
 
