@@ -617,6 +617,16 @@ def test_jobs_list_pages_and_leaves_histories_out(stack) -> None:
     assert {"type": "null"} in schemas_["JobListed"]["properties"]["history"]["anyOf"]
 
 
+def test_patients_list_pages(stack) -> None:
+    _, c = stack
+    ids = [make_patient(c["alice"], code=f"PG-{i}")["id"] for i in range(3)]
+    mine = [p["id"] for p in c["alice"].get(f"{API}/patients").json()]
+    assert mine[-3:] == ids
+    page = c["alice"].get(f"{API}/patients", params={"limit": 2, "after_id": ids[0]}).json()
+    assert [p["id"] for p in page] == ids[1:]
+    assert c["alice"].get(f"{API}/patients", params={"after_id": ids[2]}).json() == []
+
+
 BAD_REQUESTS = [
     ("post", "/patients", {"code": "X", "mass_kg": "nan", "height_m": 1.7}, "mass_kg"),
     ("post", "/patients", {"code": "X", "mass_kg": 500, "height_m": 1.7}, "mass_kg"),
@@ -648,6 +658,8 @@ BAD_REQUESTS = [
     ("get", "/jobs?limit=1001", None, "limit"),
     ("get", "/jobs?after_id=0", None, "after_id"),
     ("get", "/jobs?history=maybe", None, "history"),
+    ("get", "/patients?limit=1001", None, "limit"),
+    ("get", "/patients?after_id=0", None, "after_id"),
     # PostgreSQL cannot store a NUL character: refused alike on both databases
     ("post", "/patients", {"code": "N", "mass_kg": 70, "height_m": 1.7, "notes": "\x00"}, "notes"),
     ("patch", "/patients/{pid}", {"notes": "a\x00b"}, "notes"),

@@ -240,6 +240,12 @@ def test_clinicians_see_only_their_patients(db: Database) -> None:
     assert [p.code for p in patients.list_patients(db, alice)] == ["A-1"]
     assert [p.id for p in patients.list_patients(db, bob)] == [theirs.id, theirs.id + 1]
     assert len(patients.list_patients(db, root)) == 3
+    assert [p.id for p in patients.list_patients(db, root, limit=2)] == [mine.id, theirs.id]
+    assert [p.id for p in patients.list_patients(db, root, after_id=theirs.id)] == [theirs.id + 1]
+    assert patients.list_patients(db, bob, after_id=theirs.id, limit=1)[0].id == theirs.id + 1
+    for bad in ({"limit": 0}, {"limit": 1001}, {"after_id": -1}):
+        with pytest.raises(Invalid, match=f"^{next(iter(bad))} must be"):
+            patients.list_patients(db, root, **bad)
     assert patients.get_patient(db, bob, mine.id) is None
     assert patients.get_patient(db, alice, mine.id).code == "A-1"
     assert patients.get_patient(db, root, mine.id).owner_id == alice.id

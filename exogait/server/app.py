@@ -203,6 +203,10 @@ MAX_ID = 2**31 - 1
 Id = Annotated[int, Path(ge=1, le=MAX_ID, description="a database id")]
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a profile version: 1, 2, ...")]
 PatientFilter = Annotated[int | None, Query(ge=1, le=MAX_ID, description="only this patient's")]
+AfterId = Annotated[
+    int | None, Query(ge=1, le=MAX_ID, description="only those with a larger id (the next page)")
+]
+Limit = Annotated[int | None, Query(ge=1, le=validate.MAX_LIST, description="at most this many")]
 
 
 def create_app(
@@ -310,9 +314,15 @@ def create_app(
         include_deleted: Annotated[
             bool, Query(description="true: deleted patients too (their deleted_at is set)")
         ] = False,
+        after_id: AfterId = None,
+        limit: Limit = None,
     ) -> list[schemas.PatientOut]:
+        """Your patients (an admin: everyone's), oldest first. Page through them with
+        ``limit`` and ``after_id`` (the last id of the previous page)."""
         rows = await run_in_threadpool(
-            lambda: patient_store.list_patients(st.db, user, include_deleted=include_deleted)
+            lambda: patient_store.list_patients(
+                st.db, user, include_deleted=include_deleted, after_id=after_id, limit=limit
+            )
         )
         return [patient_out(p) for p in rows]
 
@@ -552,12 +562,8 @@ def create_app(
         user: UserDep,
         status: Annotated[schemas.JobStatus | None, Query()] = None,
         patient_id: PatientFilter = None,
-        after_id: Annotated[
-            int | None, Query(ge=1, le=MAX_ID, description="only jobs with a larger id")
-        ] = None,
-        limit: Annotated[
-            int | None, Query(ge=1, le=validate.MAX_LIST, description="at most this many")
-        ] = None,
+        after_id: AfterId = None,
+        limit: Limit = None,
         history: Annotated[
             bool, Query(description="false: leave each job's history out (it is null)")
         ] = True,

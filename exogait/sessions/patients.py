@@ -168,14 +168,26 @@ def create_patient(
     return patient
 
 
-def list_patients(db: Database, actor: User, *, include_deleted: bool = False) -> list[Patient]:
-    """The actor's patients (an admin: everyone's), oldest first."""
+def list_patients(
+    db: Database,
+    actor: User,
+    *,
+    include_deleted: bool = False,
+    after_id: int | None = None,
+    limit: int | None = None,
+) -> list[Patient]:
+    """The actor's patients (an admin: everyone's), oldest first; a page of them with
+    ``after_id`` (those with a larger id) and ``limit``."""
     validate.actor(actor)
     query = select(Patient).order_by(Patient.id)
     if not actor.is_admin:
         query = query.where(Patient.owner_id == actor.id)
     if not include_deleted:
         query = query.where(Patient.deleted_at.is_(None))
+    if after_id is not None:
+        query = query.where(Patient.id > validate.identifier("after_id", after_id))
+    if limit is not None:
+        query = query.limit(validate.limit(limit))
     with db.read() as session:
         return list(session.scalars(query))
 
