@@ -166,6 +166,9 @@ def live_router() -> APIRouter:
                 additional_headers={TICKET_HEADER: live.issue_ticket(user.id)},
                 max_size=None,
                 open_timeout=10,
+                # Loopback: compressing for this hop would cost viser a deflate and us an
+                # inflate of every frame, which the browser's own hop then deflates again.
+                compression=None,
             )
         except (OSError, websockets.exceptions.WebSocketException):
             await ws.close(code=1011)
