@@ -372,6 +372,23 @@ def test_a_job_started_over_rest_shows_up_live(live: dict, browser: Browser) -> 
     page.context.close()
 
 
+def test_a_page_opened_while_a_job_runs_follows_it(live: dict, browser: Browser) -> None:
+    auth = {"Authorization": f"Bearer {live['tokens']['alice']}"}
+    spec = {"patient_id": live["patients"]["alice"], "k0": 2.0, "t0": 0.1, "n_updates": 20}
+    r = httpx.post(f"{live['url']}{API}/jobs", json=spec, headers=auth)
+    assert r.status_code == 202, r.text
+    job_id = r.json()["id"]
+    try:  # 20 updates of 6 episodes: still running when the page has opened
+        page = open_page(browser, live["url"], live["tokens"]["alice"])
+        expect(page.get_by_text(re.compile(rf"^job {job_id}: "))).to_be_visible(timeout=SLOW_MS)
+    finally:
+        httpx.post(f"{live['url']}{API}/jobs/{job_id}/cancel", headers=auth)
+    expect(page.get_by_text(re.compile(rf"^job {job_id}: .*cancelled"))).to_be_visible(
+        timeout=SLOW_MS
+    )
+    page.context.close()
+
+
 def test_cost_landscape_is_drawn(live: dict, browser: Browser) -> None:
     page = open_page(browser, live["url"], live["tokens"]["bob"])
     first = wait_for_episode(page)

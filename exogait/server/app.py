@@ -22,7 +22,7 @@ from collections.abc import AsyncIterator
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeVar
 
 from fastapi import APIRouter, Depends, FastAPI, Header, HTTPException, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
@@ -198,6 +198,7 @@ def current_user(
 
 
 UserDep = Annotated[User, Depends(current_user)]
+JobModel = TypeVar("JobModel", bound=schemas.JobOut)
 MAX_ID = 2**31 - 1
 """Ids in paths and queries are bounded, so a huge number is a 422, not a database overflow."""
 Id = Annotated[int, Path(ge=1, le=MAX_ID, description="a database id")]
@@ -510,18 +511,23 @@ def create_app(
 
     # -- jobs --------------------------------------------------------------------------------
 
-    def job_out(
-        job: Any, model: type[schemas.JobOut] = schemas.JobOut, history: bool = True
-    ) -> schemas.JobOut:
-        if history:
-            out = model.model_validate(job)
-        else:  # a listing that never loaded the history (``schemas.JobListed``)
-            fields = set(model.model_fields) - {"history", "cancel_requested"}
-            out = model.model_validate({**{f: getattr(job, f) for f in fields}, "history": None})
+    def with_cancel_state(out: JobModel, job: Any) -> JobModel:
         out.cancel_requested = job.status in ("queued", "running") and (
             app.state.exogait.jobs.cancelling(job.id)
         )
         return out
+
+    def job_out(job: Any) -> schemas.JobOut:
+        return with_cancel_state(schemas.JobOut.model_validate(job), job)
+
+    def job_listed(job: Any, history: bool) -> schemas.JobListed:
+        if history:
+            out = schemas.JobListed.model_validate(job)
+        else:  # a listing that never loaded the history (``job_store.list_jobs``)
+            fields = set(schemas.JobListed.model_fields) - {"history", "cancel_requested"}
+            values = {f: getattr(job, f) for f in fields}
+            out = schemas.JobListed.model_validate({**values, "history": None})
+        return with_cancel_state(out, job)
 
     def require_job(st: State, user: User, job_id: int) -> Any:
         return found(job_store.get_job(st.db, user, job_id), "job", job_id)
@@ -582,7 +588,7 @@ def create_app(
                 history=history,
             )
         )
-        return [job_out(j, schemas.JobListed, history) for j in rows]
+        return [job_listed(j, history) for j in rows]
 
     @api.get("/jobs/{job_id}")
     async def get_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:

@@ -76,8 +76,9 @@ def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
         wall += time.perf_counter() - start
         sim += result.sim_time_s
         recorded.append(controls)
-    # The runner also settles the HEHA before its first step: count those physics steps too.
-    runner_steps = (sim + repeats * SETTLE_S) / model.opt.timestep
+    # The runner also settles the HEHA before its first step: simulated time too.
+    sim += repeats * SETTLE_S
+    runner_steps = sim / model.opt.timestep
     raw_rate = raw_step_rate(heha, recorded)
     runner_rate = runner_steps / wall
     dt = model.opt.timestep
@@ -113,13 +114,14 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
             spec.episode(e.k, e.t) for u in learner.history for e in (u.evaluation, *u.rollouts)
         ]
         start = time.perf_counter()
-        sim = sum(run_episode(episode).sim_time_s + SETTLE_S for episode in sample)
+        walked = [_walk_recording_controls(episode) for episode in sample]
         one = (time.perf_counter() - start) / len(sample)
-        # Physics alone: the job's simulated seconds at raw mj_step's rate, replaying the
-        # controls of the job's final evaluation episode, shared among the workers.
+        sim = sum(result.sim_time_s + SETTLE_S for result, _ in walked)
+        # Physics alone: the job's simulated seconds at raw mj_step's rate (replaying every
+        # episode's controls: the machine's speed drifts within minutes), shared among the
+        # workers. A lower bound: it leaves out the controller and the waits at each update.
         heha = heha_for(spec.patient, float(spec.slope_deg))
-        final = spec.episode(learner.history[-1].evaluation.k, learner.history[-1].evaluation.t)
-        raw_rate = raw_step_rate(heha, [_walk_recording_controls(final)[1]])
+        raw_rate = raw_step_rate(heha, [controls for _, controls in walked])
     ideal = one * episodes / workers
     floor = sim / heha.model.opt.timestep / raw_rate / workers
     yield (
@@ -132,7 +134,7 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
     yield f"parallel efficiency: {ideal / wall:.0%} (goal >= 80%)"
     yield (
         f"physics alone: {floor:.1f} s (the job's {sim:,.0f} simulated s at raw mj_step's "
-        f"{raw_rate:,.0f} steps/s, on {workers} workers): the least this job can take here"
+        f"{raw_rate:,.0f} steps/s, on {workers} workers): a lower bound at this machine's speed"
     )
 
 

@@ -121,7 +121,8 @@ def list_jobs(
     filtered; a page of them with ``after_id`` (those with a larger id) and ``limit``.
 
     A listing never reads the checkpoints, and with ``history=False`` not the histories
-    either: both grow with every update, and reading an attribute left out raises."""
+    either: both grow with every update. Reading a column left out raises
+    (``DetachedInstanceError``), never a query behind the caller's back."""
     validate.actor(actor)
     left_out = [Job.checkpoint] if history else [Job.checkpoint, Job.history]
     query = (
