@@ -109,7 +109,7 @@ def test_migrations_create_all_tables_and_are_idempotent(db_url: str) -> None:
         assert dbmod.current_revision(db_url) is None
         migrate(db_url)
         assert set(inspect(engine).get_table_names()) == TABLES | {"alembic_version"}
-        assert dbmod.current_revision(db_url) == dbmod.head_revision()
+        assert dbmod.current_revision(db_url) == dbmod.head_revision() == dbmod.HEAD_REVISION
         migrate(db_url)  # a second start migrates nothing and breaks nothing
         assert dbmod.current_revision(db_url) == dbmod.head_revision()
         with engine.connect() as connection:

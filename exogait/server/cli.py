@@ -20,9 +20,6 @@ import typer
 from exogait import __version__
 from exogait.models import gait
 from exogait.models.cost import CostWeights
-from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
-from exogait.models.heha import to_xml
-from exogait.models.learning import Learner
 from exogait.models.limits import (
     MAX_CRUTCH_JITTER_M,
     MAX_EPISODE_STEPS,
@@ -38,7 +35,9 @@ from exogait.models.limits import (
 from exogait.models.patient import Patient, Terrain
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
+    from exogait.models.episode import EpisodeResult
+    from exogait.models.learning import Learner
     from exogait.sessions import Database
 
 T = TypeVar("T")
@@ -245,6 +244,8 @@ def model(
     slope: Slope = 12.0,
 ) -> None:
     """Write a patient's HEHA model as MJCF, for MuJoCo's own viewer."""
+    from exogait.models.heha import to_xml
+
     try:
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
         terrain = Terrain(slope_deg=slope)
@@ -344,6 +345,8 @@ def episode(
         within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
     within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
     within("--seed", seed, 0, MAX_SEED)
+    from exogait.models.episode import EpisodeSpec, run_episode
+
     try:
         spec = EpisodeSpec(
             k=k,
@@ -817,6 +820,7 @@ def bench_episode(
 
     Simulated s per wall s, and the runner's steps/s against raw mj_step.
     """
+    from exogait.models.episode import EpisodeSpec
     from exogait.server.bench import bench_episode as run_bench
 
     if repeats < 1:

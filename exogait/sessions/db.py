@@ -27,7 +27,7 @@ from typing import Any
 
 from sqlalchemy import Connection, Engine, create_engine, event, text
 from sqlalchemy.engine import URL, make_url
-from sqlalchemy.exc import ArgumentError
+from sqlalchemy.exc import ArgumentError, DBAPIError
 from sqlalchemy.orm import Session, sessionmaker
 
 from exogait.sessions.errors import Invalid
@@ -37,6 +37,10 @@ DEFAULT_SQLITE_PATH = Path("~/.local/share/exogait/exogait.sqlite3")
 """The embedded default database, under the user's home (``~`` is expanded when used)."""
 
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
+HEAD_REVISION = "0001"
+"""The newest revision in ``migrations/versions`` (a test holds it to Alembic's own head):
+``migrate`` finds a database already there without loading Alembic, a third of a second of
+every command that opens the database."""
 SQLITE_BUSY_TIMEOUT_S = 30.0
 _WRITE_OPTION = "exogait_write"
 _PG_MIGRATION_LOCK = 0x65786F67  # "exog": one migration at a time per PostgreSQL database
@@ -181,11 +185,13 @@ def migrate(url: str | None = None) -> str:
     Idempotent, and safe when several processes (or threads) start at once: one migrates, the
     others wait, then find nothing to do.
     """
-    from alembic import command
-
     resolved = resolve_url(url)
     engine = make_engine(resolved)
     try:
+        if _at_head(engine):
+            return resolved
+        from alembic import command
+
         with _MIGRATING, engine.connect() as connection:
             connection = connection.execution_options(**{_WRITE_OPTION: True})
             with connection.begin():
@@ -197,6 +203,16 @@ def migrate(url: str | None = None) -> str:
     finally:
         engine.dispose()
     return resolved
+
+
+def _at_head(engine: Engine) -> bool:
+    """Whether the database is at ``HEAD_REVISION`` (False if it has no version table yet)."""
+    try:
+        with engine.connect() as connection:
+            version = connection.scalar(text("SELECT version_num FROM alembic_version"))
+    except DBAPIError:
+        return False
+    return version == HEAD_REVISION
 
 
 def current_revision(url: str | None = None) -> str | None:
