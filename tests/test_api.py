@@ -644,6 +644,12 @@ BAD_REQUESTS = [
     ("post", "/episodes", {"k": "inf"}, "k"),
     ("post", "/episodes", {"n_steps": 0}, "n_steps"),
     ("post", "/episodes", {"cost_form": "raw"}, "cost_form"),
+    # strict types: a boolean is not a count, a string not a number, 6.0 not an integer
+    ("post", "/episodes", {"n_steps": True}, "n_steps"),
+    ("post", "/episodes", {"n_steps": 6.0}, "n_steps"),
+    ("post", "/episodes", {"k": "1.5"}, "k"),
+    ("post", "/patients", {"code": "S", "mass_kg": "70", "height_m": 1.7}, "mass_kg"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [0.1]}, "sigma"),
     ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "n_rollouts": 1}, "n_rollouts"),
     ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "lam": 0}, "lam"),
     ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [-1, 0.1]}, "sigma.0"),

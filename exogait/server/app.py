@@ -548,7 +548,7 @@ def create_app(
                 n_steps=body.n_steps,
                 n_rollouts=body.n_rollouts,
                 n_updates=body.n_updates,
-                sigma=body.sigma,
+                sigma=(body.sigma[0], body.sigma[1]),
                 lam=body.lam,
                 weights=CostWeights(**body.weights.model_dump()),
                 patient=patient.body(),

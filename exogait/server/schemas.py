@@ -28,7 +28,11 @@ from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, str_strip_whitespace=True)
+    # strict: a JSON number is not a string and a boolean is not a count ("n_steps": true
+    # would otherwise walk 1 step); JSON integers are still accepted where a float is asked.
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False, str_strip_whitespace=True, strict=True
+    )
 
 
 K = Annotated[float, Field(ge=DEFAULT_KT_LOW[0], le=DEFAULT_KT_HIGH[0], description="k of eq. (1)")]
@@ -156,13 +160,11 @@ class JobCreate(Strict):
     n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
     n_rollouts: Annotated[int, Field(ge=ROLLOUTS_RANGE[0], le=ROLLOUTS_RANGE[1])] = 5
     n_updates: Annotated[int, Field(ge=1, le=MAX_UPDATES)] = 20
+    # A list of two, not a tuple: strict validation takes no JSON array for a tuple.
     sigma: Annotated[
-        tuple[
-            Annotated[float, Field(ge=0.0, le=MAX_SIGMA)],
-            Annotated[float, Field(ge=0.0, le=MAX_SIGMA)],
-        ],
-        Field(description="exploration SD of [k, t]"),
-    ] = (0.25, 0.09)
+        list[Annotated[float, Field(ge=0.0, le=MAX_SIGMA)]],
+        Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
+    ] = [0.25, 0.09]
     lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
     weights: Weights = Weights()
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
