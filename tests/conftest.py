@@ -86,6 +86,29 @@ def postgres_database_url() -> Iterator[Any]:
 
 
 @pytest.fixture
+def doomed_postgres_url() -> Iterator[tuple[str, Any]]:
+    """A PostgreSQL database of this test's own, and ``drop()``, which drops it under whoever
+    is connected (a database outage); dropped at the end in any case."""
+    from sqlalchemy import create_engine
+
+    admin_url = _postgres_admin_url()
+    name = f"exogait_doomed_{secrets.token_hex(6)}"
+    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+
+    def drop() -> None:
+        with admin.connect() as connection:
+            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+    try:
+        with admin.connect() as connection:
+            connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
+        yield admin_url.set(database=name).render_as_string(hide_password=False), drop
+        drop()
+    finally:
+        admin.dispose()
+
+
+@pytest.fixture
 def postgres_url(postgres_database_url: Any) -> str:
     """A URL whose ``search_path`` is a fresh schema in the session's database.
 

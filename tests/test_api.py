@@ -627,6 +627,24 @@ def test_patients_list_pages(stack) -> None:
     assert c["alice"].get(f"{API}/patients", params={"after_id": ids[2]}).json() == []
 
 
+def test_a_database_outage_is_a_503_with_retry_after(doomed_postgres_url) -> None:
+    db_url, drop = doomed_postgres_url
+    token = add_user(db_url, "alice", "clinician")
+    server = Server(db_url)
+    server.start()
+    try:
+        headers = {"Authorization": f"Bearer {token}"}
+        assert httpx.get(f"{server.url}{API}/patients", headers=headers).status_code == 200
+        drop()  # the database goes away under the running server
+        r = httpx.get(f"{server.url}{API}/patients", headers=headers)
+        assert r.status_code == 503, r.text
+        assert r.json() == {"detail": "the database is unavailable; try again later"}
+        assert int(r.headers["Retry-After"]) > 0
+        assert httpx.get(f"{server.url}/health").status_code == 200  # the server lives on
+    finally:
+        server.stop()
+
+
 BAD_REQUESTS = [
     ("post", "/patients", {"code": "X", "mass_kg": "nan", "height_m": 1.7}, "mass_kg"),
     ("post", "/patients", {"code": "X", "mass_kg": 500, "height_m": 1.7}, "mass_kg"),

@@ -6,8 +6,8 @@ A clinician sees only their own patients, profiles, jobs and episodes (another's
 an admin sees all.
 Simulation never runs on the event loop: episodes (a profile's gait cycle too) and learning
 jobs run on the shared ``JobQueue``'s worker processes, episodes with a time limit. Storage
-errors map to 404 / 409 / 422; anything unexpected is logged and answered 500 with a short
-message, never a stack trace.
+errors map to 404 / 409 / 422, a database that cannot be reached to 503 with ``Retry-After``;
+anything unexpected is logged and answered 500 with a short message, never a stack trace.
 """
 
 from __future__ import annotations
@@ -53,6 +53,7 @@ from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
+from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.lease import ServerLease
 from exogait.sessions.tables import User
 from exogait.web.proxy import close_upstream, live_router
@@ -250,6 +251,17 @@ def create_app(
 
     for error, status in ((NotFound, 404), (Conflict, 409), (Forbidden, 403)):
         app.add_exception_handler(error, answer_with(status))
+
+    async def unavailable(_: Request, exc: Exception) -> JSONResponse:
+        log.warning("the database is unavailable: %s", str(exc).splitlines()[0])
+        return JSONResponse(
+            {"detail": "the database is unavailable; try again later"},
+            status_code=503,
+            headers={"Retry-After": str(RETRY_AFTER_S)},
+        )
+
+    for error in DATABASE_UNAVAILABLE:
+        app.add_exception_handler(error, unavailable)
 
     @app.exception_handler(Invalid)
     async def invalid(_: Request, exc: Invalid) -> JSONResponse:

@@ -6,6 +6,13 @@
 
 from __future__ import annotations
 
+from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
+
+DATABASE_UNAVAILABLE: tuple[type[Exception], ...] = (OperationalError, PoolTimeout)
+"""What a storage call raises when the database cannot be reached, went away, or stayed busy
+past the timeouts (HTTP 503: the request may be tried again)."""
+
 
 class SessionsError(Exception):
     """Base of every error raised on purpose by ``exogait.sessions``."""
