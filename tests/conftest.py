@@ -14,7 +14,8 @@ import os
 import secrets
 import subprocess
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -67,32 +68,14 @@ def _postgres_admin_url() -> Any:
     )
 
 
-@pytest.fixture(scope="session")
-def postgres_database_url() -> Iterator[Any]:
-    """A fresh PostgreSQL database for this test session, dropped at its end."""
+@contextmanager
+def _fresh_postgres_database(prefix: str) -> Iterator[tuple[Any, Callable[[], None]]]:
+    """A new PostgreSQL database ``<prefix>_<random>``: its URL, and ``drop()``, which drops
+    it under whoever is connected; dropped when the block ends without an error."""
     from sqlalchemy import create_engine
 
     admin_url = _postgres_admin_url()
-    name = f"exogait_test_{secrets.token_hex(6)}"
-    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    try:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-        yield admin_url.set(database=name)
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-    finally:
-        admin.dispose()
-
-
-@pytest.fixture
-def doomed_postgres_url() -> Iterator[tuple[str, Any]]:
-    """A PostgreSQL database of this test's own, and ``drop()``, which drops it under whoever
-    is connected (a database outage); dropped at the end in any case."""
-    from sqlalchemy import create_engine
-
-    admin_url = _postgres_admin_url()
-    name = f"exogait_doomed_{secrets.token_hex(6)}"
+    name = f"{prefix}_{secrets.token_hex(6)}"
     admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
 
     def drop() -> None:
@@ -102,10 +85,25 @@ def doomed_postgres_url() -> Iterator[tuple[str, Any]]:
     try:
         with admin.connect() as connection:
             connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-        yield admin_url.set(database=name).render_as_string(hide_password=False), drop
+        yield admin_url.set(database=name), drop
         drop()
     finally:
         admin.dispose()
+
+
+@pytest.fixture(scope="session")
+def postgres_database_url() -> Iterator[Any]:
+    """A fresh PostgreSQL database for this test session, dropped at its end."""
+    with _fresh_postgres_database("exogait_test") as (url, _):
+        yield url
+
+
+@pytest.fixture
+def doomed_postgres_url() -> Iterator[tuple[str, Callable[[], None]]]:
+    """A PostgreSQL database of this test's own, and ``drop()``, which drops it under whoever
+    is connected (a database outage); dropped at the end in any case."""
+    with _fresh_postgres_database("exogait_doomed") as (url, drop):
+        yield url.render_as_string(hide_password=False), drop
 
 
 @pytest.fixture
