@@ -135,10 +135,7 @@ def list_jobs(
         query = query.where(Job.status == validate.choice("status", status, JOB_STATUSES))
     if patient_id is not None:
         query = query.where(Job.patient_id == validate.identifier("patient_id", patient_id))
-    if after_id is not None:
-        query = query.where(Job.id > validate.identifier("after_id", after_id))
-    if limit is not None:
-        query = query.limit(validate.limit(limit))
+    query = validate.paged(query, Job.id, after_id, limit)
     with db.read() as session:
         return list(session.scalars(query))
 

@@ -184,10 +184,7 @@ def list_patients(
         query = query.where(Patient.owner_id == actor.id)
     if not include_deleted:
         query = query.where(Patient.deleted_at.is_(None))
-    if after_id is not None:
-        query = query.where(Patient.id > validate.identifier("after_id", after_id))
-    if limit is not None:
-        query = query.limit(validate.limit(limit))
+    query = validate.paged(query, Patient.id, after_id, limit)
     with db.read() as session:
         return list(session.scalars(query))
 

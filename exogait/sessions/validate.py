@@ -8,6 +8,8 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
+from sqlalchemy import Select
+
 from exogait.sessions.errors import Forbidden, Invalid
 from exogait.sessions.tables import User
 
@@ -29,6 +31,18 @@ def limit(value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_LIST:
         raise Invalid(f"limit must be an integer in [1, {MAX_LIST}], got {value!r}")
     return value
+
+
+def paged(
+    query: Select[Any], id_column: Any, after_id: int | None, at_most: int | None
+) -> Select[Any]:
+    """``query`` (ordered by ``id_column``) from the row after ``after_id``, at most
+    ``at_most`` rows (a ``limit``); either may be None. ``Invalid`` names the bad one."""
+    if after_id is not None:
+        query = query.where(id_column > identifier("after_id", after_id))
+    if at_most is not None:
+        query = query.limit(limit(at_most))
+    return query
 
 
 def slug(name: str, value: object) -> str:
