@@ -14,8 +14,9 @@ import os
 import secrets
 import subprocess
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -68,25 +69,49 @@ def _postgres_admin_url() -> Any:
     )
 
 
+@dataclass
+class FreshPostgres:
+    """A PostgreSQL database of a test's own, and the outages a test can cause on it."""
+
+    url: Any  # sqlalchemy URL
+    name: str
+    admin: Any  # an AUTOCOMMIT engine on the server's admin database
+
+    def _run(self, *statements: str) -> None:
+        with self.admin.connect() as connection:
+            for statement in statements:
+                connection.exec_driver_sql(statement)
+
+    def drop(self) -> None:
+        """Drop the database under whoever is connected: an outage for good."""
+        self._run(f'DROP DATABASE IF EXISTS "{self.name}" WITH (FORCE)')
+
+    def block(self) -> None:
+        """Refuse new connections and end those open: an outage until ``unblock``."""
+        self._run(
+            f'ALTER DATABASE "{self.name}" ALLOW_CONNECTIONS false',
+            "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+            f"WHERE datname = '{self.name}' AND pid <> pg_backend_pid()",
+        )
+
+    def unblock(self) -> None:
+        self._run(f'ALTER DATABASE "{self.name}" ALLOW_CONNECTIONS true')
+
+
 @contextmanager
-def _fresh_postgres_database(prefix: str) -> Iterator[tuple[Any, Callable[[], None]]]:
-    """A new PostgreSQL database ``<prefix>_<random>``: its URL, and ``drop()``, which drops
-    it under whoever is connected; dropped when the block ends without an error."""
+def _fresh_postgres_database(prefix: str) -> Iterator[FreshPostgres]:
+    """A new PostgreSQL database ``<prefix>_<random>``, dropped when the block ends without
+    an error."""
     from sqlalchemy import create_engine
 
     admin_url = _postgres_admin_url()
     name = f"{prefix}_{secrets.token_hex(6)}"
     admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
-
-    def drop() -> None:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-
     try:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-        yield admin_url.set(database=name), drop
-        drop()
+        fresh = FreshPostgres(admin_url.set(database=name), name, admin)
+        fresh._run(f'CREATE DATABASE "{name}"')
+        yield fresh
+        fresh.drop()
     finally:
         admin.dispose()
 
@@ -94,16 +119,16 @@ def _fresh_postgres_database(prefix: str) -> Iterator[tuple[Any, Callable[[], No
 @pytest.fixture(scope="session")
 def postgres_database_url() -> Iterator[Any]:
     """A fresh PostgreSQL database for this test session, dropped at its end."""
-    with _fresh_postgres_database("exogait_test") as (url, _):
-        yield url
+    with _fresh_postgres_database("exogait_test") as fresh:
+        yield fresh.url
 
 
 @pytest.fixture
-def doomed_postgres_url() -> Iterator[tuple[str, Callable[[], None]]]:
-    """A PostgreSQL database of this test's own, and ``drop()``, which drops it under whoever
-    is connected (a database outage); dropped at the end in any case."""
-    with _fresh_postgres_database("exogait_doomed") as (url, drop):
-        yield url.render_as_string(hide_password=False), drop
+def own_postgres() -> Iterator[FreshPostgres]:
+    """A PostgreSQL database of this test's own, to cause outages on (``drop``, ``block``);
+    dropped at the end in any case."""
+    with _fresh_postgres_database("exogait_own") as fresh:
+        yield fresh
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import json
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import get_args
 
@@ -22,9 +22,10 @@ from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
 from exogait.server.jobs import JobQueue
 from exogait.server.runner import EpisodePool, LearningJob
-from exogait.sessions import Database
+from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
+from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.tables import JOB_STATUSES
 
 API = "/api/v1"
@@ -84,6 +85,14 @@ def sse_events(
                 if kind == "end":
                     break
     return events
+
+
+def until(condition: Callable[[], object], seconds: float, what: str) -> None:
+    """Wait until ``condition()`` holds; fail naming ``what`` after ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
 
 
 def wait_for(client: httpx.Client, job_id: int, statuses: set[str], timeout: float = 240) -> dict:
@@ -263,10 +272,7 @@ def test_kill_9_mid_job_then_resume(stack) -> None:
     )
     spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 8}
     job_id = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
-    deadline = time.monotonic() + 120
-    while not c["alice"].get(f"{API}/jobs/{job_id}").json()["history"]:
-        assert time.monotonic() < deadline
-        time.sleep(0.2)
+    until(lambda: c["alice"].get(f"{API}/jobs/{job_id}").json()["history"], 120, "no update")
     server.kill()
     server.start()
     job = c["alice"].get(f"{API}/jobs/{job_id}").json()
@@ -352,10 +358,7 @@ def test_sigterm_interrupts_jobs_and_ends_event_streams(stack) -> None:
     spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 40}
     running = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
     queued = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
-    deadline = time.monotonic() + 120
-    while not c["alice"].get(f"{API}/jobs/{running}").json()["history"]:
-        assert time.monotonic() < deadline
-        time.sleep(0.2)
+    until(lambda: c["alice"].get(f"{API}/jobs/{running}").json()["history"], 120, "no update")
     ended: list[tuple[str, dict]] = []
     opened = threading.Event()
 
@@ -406,10 +409,11 @@ def test_workers_exit_when_the_server_is_killed(stack) -> None:
         assert time.monotonic() < deadline, "the server started no worker processes"
         time.sleep(0.2)
     server.kill()
-    deadline = time.monotonic() + 15
-    while any(alive(w) for w in workers):
-        assert time.monotonic() < deadline, "worker processes outlived the killed server"
-        time.sleep(0.2)
+    until(
+        lambda: not any(alive(w) for w in workers),
+        15,
+        "worker processes outlived the killed server",
+    )
 
 
 def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) -> None:
@@ -421,20 +425,67 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
         spec = LearnSpec(n_steps=1, n_rollouts=2, n_updates=30)
         first = job_store.create_job(db, user, spec)
         queue.submit(first.id, spec)
-        deadline = time.monotonic() + 60
-        while job_store.load_job(db, first.id).status != "running":
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        until(lambda: job_store.load_job(db, first.id).status == "running", 60, "it never ran")
         job_store.set_status(db, first.id, "cancelled")
         second = job_store.create_job(db, user, LearnSpec(n_steps=1, n_rollouts=2, n_updates=1))
         queue.submit(second.id, LearnSpec(n_steps=1, n_rollouts=2, n_updates=1))
-        deadline = time.monotonic() + 120
-        while job_store.load_job(db, second.id).status != "succeeded":
-            assert time.monotonic() < deadline, "the runner stopped taking jobs"
-            time.sleep(0.1)
+        until(
+            lambda: job_store.load_job(db, second.id).status == "succeeded",
+            120,
+            "the runner stopped taking jobs",
+        )
         assert job_store.load_job(db, first.id).status == "cancelled"
     finally:
         queue.close()
+
+
+def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(own_postgres) -> None:
+    """During an outage a waiting job is cancelled (at once, as always) and the running job
+    fails on its next update; both ends are written once the database is back, and the
+    runner goes on with the next job."""
+    db = open_database(own_postgres.url.render_as_string(hide_password=False))
+    user, _ = user_store.create_user(db, "hal", "clinician")
+    queue = JobQueue(DatabaseJobStore(db), workers=1)
+    spec = LearnSpec(n_steps=2, n_rollouts=2, n_updates=30)
+    try:
+        running = job_store.create_job(db, user, spec)
+        queue.submit(running.id, spec)
+        waiting = job_store.create_job(db, user, spec)
+        queue.submit(waiting.id, spec)
+        until(lambda: job_store.load_job(db, running.id).history, 60, "no update")
+        events = queue.subscribe(running.id)
+        assert events is not None
+        own_postgres.block()
+        assert queue.cancel(waiting.id) == "cancelled"  # taken, though not yet written
+        assert queue.subscribe(waiting.id) is None  # its stream has ended
+        with pytest.raises(DATABASE_UNAVAILABLE):  # (the API answers 503)
+            queue.cancel(waiting.id)  # asked again, it tries to write the cancel now
+        got = []
+        while (event := events.get(timeout=60)) is not None:
+            got.append(event)
+        assert got[-1]["type"] == "end" and got[-1]["status"] == "failed"
+        assert "OperationalError" in got[-1]["error"]
+        own_postgres.unblock()
+        until(
+            lambda: job_store.load_job(db, waiting.id).status != "queued",
+            30,
+            "the cancel was not written after the outage",
+        )
+        assert job_store.load_job(db, waiting.id).status == "cancelled"
+        ended = job_store.load_job(db, running.id)
+        assert (ended.status, ended.error) == ("failed", got[-1]["error"])
+        assert 1 <= len(ended.history) < 30  # the updates saved before the outage
+        after = LearnSpec(n_steps=1, n_rollouts=2, n_updates=1)
+        last = job_store.create_job(db, user, after)
+        queue.submit(last.id, after)
+        until(
+            lambda: job_store.load_job(db, last.id).status == "succeeded",
+            120,
+            "the runner stopped taking jobs",
+        )
+    finally:
+        queue.close()
+        db.close()
 
 
 def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> None:
@@ -444,10 +495,7 @@ def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> No
         spec = LearnSpec(n_steps=6, n_rollouts=5, n_updates=30)  # seconds per update
         job = job_store.create_job(db, user, spec)
         queue.submit(job.id, spec)
-        deadline = time.monotonic() + 120
-        while not job_store.load_job(db, job.id).history:
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        until(lambda: job_store.load_job(db, job.id).history, 120, "no update")
         waiting = job_store.create_job(db, user, spec)
         queue.submit(waiting.id, spec)
         queue.cancel(waiting.id)  # its user cancelled it while it waited
@@ -518,10 +566,7 @@ def test_a_cancel_while_the_runner_sets_a_job_up_ends_it_before_it_runs(
     queue = JobQueue(DatabaseJobStore(db), workers=1)
     try:
         queue.submit(job.id, spec)
-        deadline = time.monotonic() + 60
-        while not streams:
-            assert time.monotonic() < deadline, "the worker did not take the job"
-            time.sleep(0.01)
+        until(lambda: streams, 60, "the worker did not take the job")
         assert streams[0] is not None
         got = []
         while (event := streams[0].get(timeout=60)) is not None:
@@ -627,15 +672,15 @@ def test_patients_list_pages(stack) -> None:
     assert c["alice"].get(f"{API}/patients", params={"after_id": ids[2]}).json() == []
 
 
-def test_a_database_outage_is_a_503_with_retry_after(doomed_postgres_url) -> None:
-    db_url, drop = doomed_postgres_url
+def test_a_database_outage_is_a_503_with_retry_after(own_postgres) -> None:
+    db_url = own_postgres.url.render_as_string(hide_password=False)
     token = add_user(db_url, "alice", "clinician")
     server = Server(db_url)
     server.start()
     try:
         headers = {"Authorization": f"Bearer {token}"}
         assert httpx.get(f"{server.url}{API}/patients", headers=headers).status_code == 200
-        drop()  # the database goes away under the running server
+        own_postgres.drop()  # the database goes away under the running server
         r = httpx.get(f"{server.url}{API}/patients", headers=headers)
         assert r.status_code == 503, r.text
         assert r.json() == {"detail": "the database is unavailable; try again later"}

@@ -9,7 +9,9 @@ streamed is also saved. Subscribers get the events, ending with ``None``: in a t
 ``queue.Queue`` (``subscribe``) or, for a coroutine, in an ``asyncio.Queue``
 (``subscribe_async``), which holds no thread while it waits. When the server stops
 (``stop``), the running job ends after its update in progress and it and every queued job
-become ``interrupted``, ready to resume.
+become ``interrupted``, ready to resume. The end of a job that the database cannot take
+then (it is down, or went away) is kept and written when it is back, retried every
+``RECORD_RETRY_S``: a cancel taken, or a job's last result, is not lost to an outage.
 """
 
 from __future__ import annotations
@@ -28,12 +30,15 @@ from exogait.models.learning import LearnSpec
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
+from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.jobs import SERVER_STOPPED
 from exogait.sessions.tables import Job, User
 
 log = logging.getLogger("exogait.jobs")
 
 DEFAULT_QUEUE_SIZE = 8
+RECORD_RETRY_S = 2.0
+"""Seconds between attempts to record a job's end while the database cannot be reached."""
 STOPPING = {
     "type": "end",
     "status": "interrupted",
@@ -50,6 +55,16 @@ CancelOutcome = Literal["cancelled", "requested"]
 def started_event(spec: LearnSpec) -> dict[str, Any]:
     """The event of a job leaving the queue to run (streamed live, and in replays)."""
     return {"type": "started", "n_updates": spec.n_updates}
+
+
+def _failure(exc: Exception) -> str:
+    """The error message of a job that failed with ``exc``, as stored and streamed."""
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, DATABASE_UNAVAILABLE):
+        # What follows the first line is the SQL statement and its parameters: noise to a
+        # reader, and as long as a checkpoint.
+        text = text.splitlines()[0]
+    return text[: job_store.MAX_ERROR]
 
 
 class QueueFull(Exception):
@@ -81,6 +96,15 @@ class JobStore(Protocol):
     def finished(
         self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
     ) -> None: ...
+
+
+@dataclass(frozen=True)
+class _End:
+    """How a job ended, as ``JobStore.finished`` takes it."""
+
+    status: str
+    result: dict[str, Any] | None = None
+    error: str | None = None
 
 
 class _Subscriber(Protocol):
@@ -125,6 +149,9 @@ class JobQueue:
         self._lock = threading.Lock()
         self._listeners: list[Callable[[int], None]] = []
         self._stopping = False
+        self._unrecorded: dict[int, _End] = {}  # ends the database could not take yet
+        self._recorder: threading.Thread | None = None
+        self._closed = threading.Event()
         self._thread = threading.Thread(target=self._work, name="exogait-jobs", daemon=True)
         self._thread.start()
 
@@ -178,7 +205,17 @@ class JobQueue:
         ``"cancelled"``: the job was waiting and is recorded cancelled (its stream ended)
         before this returns. ``"requested"``: the worker has it; it ends ``cancelled`` after
         its update in progress, or before it starts (``cancelling`` says so until then).
+        If the database cannot take the cancel, the job still ends at once and its end is
+        recorded when the database is back; a repeated cancel records it now if it can.
         """
+        with self._lock:
+            entry = self._entries.get(job_id)
+            kept = self._unrecorded.get(job_id) if entry is None else None
+            if entry is None and kept is None:
+                return None
+        if kept is not None:  # it ended while the database was away: record that first
+            self._record(job_id, kept)
+            return "cancelled" if kept.status == "cancelled" else None
         with self._lock:
             entry = self._entries.get(job_id)
             if entry is None:
@@ -260,11 +297,65 @@ class JobQueue:
                 entry.subscribers.clear()
 
     def close(self) -> None:
-        """``stop``, wait for the running job to end; shut the pool down."""
+        """``stop``, wait for the running job to end; shut the pool down. Job ends the
+        database could not take are tried once more; those still unrecorded are logged (the
+        next start marks them interrupted, resumable from their last update)."""
         self.stop()
         self._pending.put(None)
         self._thread.join(timeout=60)
         self._pool.close()
+        self._closed.set()
+        if self._recorder is not None:
+            self._recorder.join(timeout=10)
+        self._record_kept()
+        if self._unrecorded:
+            log.error(
+                "the database did not take the end of jobs %s; the next start marks them "
+                "interrupted",
+                sorted(self._unrecorded),
+            )
+
+    # -- job ends the database could not take --------------------------------------------------
+
+    def _record(self, job_id: int, end: _End) -> None:
+        """Record a job's end. If the database cannot be reached, keep the end (retried
+        every ``RECORD_RETRY_S``) and re-raise; an end it refuses (``Conflict``: someone
+        else ended the job) is dropped and re-raised."""
+        try:
+            self.store.finished(job_id, end.status, end.result, end.error)
+        except DATABASE_UNAVAILABLE:
+            with self._lock:
+                self._unrecorded[job_id] = end
+                if self._recorder is None and not self._closed.is_set():
+                    self._recorder = threading.Thread(
+                        target=self._record_later, name="exogait-job-ends", daemon=True
+                    )
+                    self._recorder.start()
+            raise
+        with self._lock:
+            if self._unrecorded.get(job_id) is end:
+                del self._unrecorded[job_id]
+
+    def _record_kept(self) -> bool:
+        """Try every kept end once; whether the database took them all."""
+        with self._lock:
+            kept = list(self._unrecorded.items())
+        for job_id, end in kept:
+            try:
+                self._record(job_id, end)
+            except DATABASE_UNAVAILABLE:
+                return False
+            except Exception:
+                log.exception("the database refused the end of job %s", job_id)
+        return True
+
+    def _record_later(self) -> None:
+        while not self._closed.wait(RECORD_RETRY_S):
+            if self._record_kept():
+                with self._lock:
+                    if not self._unrecorded:
+                        self._recorder = None
+                        return
 
     # -- the worker --------------------------------------------------------------------------
 
@@ -287,15 +378,31 @@ class JobQueue:
             except Exception:  # e.g. the database went away: the next job may still run
                 log.exception("the runner could not record the end of job %s", entry.job_id)
 
+    def _end(self, entry: _Entry, end: _End) -> None:
+        """Record the job's end, or keep it for when the database is back; then stream it."""
+        try:
+            self._record(entry.job_id, end)
+        except DATABASE_UNAVAILABLE:
+            log.warning(
+                "the database is unreachable: job %s ended %s, recorded when it is back",
+                entry.job_id,
+                end.status,
+            )
+        finally:
+            event: dict[str, Any] = {"type": "end", "status": end.status}
+            if end.result is not None:
+                event["result"] = end.result
+            if end.error is not None:
+                event["error"] = end.error
+            self._publish(entry, event)
+
     def _interrupted(self, entry: _Entry) -> None:
-        self.store.finished(entry.job_id, "interrupted", None, SERVER_STOPPED)
-        self._publish(entry, {"type": "end", "status": "interrupted", "error": SERVER_STOPPED})
+        self._end(entry, _End("interrupted", error=SERVER_STOPPED))
 
     def _end_cancelled(self, entry: _Entry) -> None:
         try:
-            self.store.finished(entry.job_id, "cancelled", None, None)
+            self._end(entry, _End("cancelled"))
         finally:
-            self._publish(entry, {"type": "end", "status": "cancelled"})
             self._publish(entry, None)
 
     def _run(self, entry: _Entry) -> None:
@@ -343,19 +450,15 @@ class JobQueue:
                 "evaluation": best.to_dict()["evaluation"],
                 "updates": len(learner.history) - 1,
             }
-            self.store.finished(job_id, "succeeded", result, None)
-            self._publish(entry, {"type": "end", "status": "succeeded", "result": result})
         except Cancelled:
             if entry.cancelled:  # by its user, even if the server is stopping too
-                self.store.finished(job_id, "cancelled", None, None)
-                self._publish(entry, {"type": "end", "status": "cancelled"})
+                self._end(entry, _End("cancelled"))
             else:
                 self._interrupted(entry)
         except Exception as exc:  # a job's failure must not stop the queue
             log.exception("learning job %s failed", job_id)
-            try:
-                self.store.finished(job_id, "failed", None, f"{type(exc).__name__}: {exc}")
-            finally:
-                self._publish(entry, {"type": "end", "status": "failed", "error": str(exc)})
+            self._end(entry, _End("failed", error=_failure(exc)))
+        else:  # (outside the try: a refused record of success is not a failure of the job)
+            self._end(entry, _End("succeeded", result=result))
         finally:
             self._publish(entry, None)
