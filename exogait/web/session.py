@@ -384,10 +384,14 @@ class LiveSession:
         row = self.patient_row()
         if row is None:
             return
-        for job in job_store.list_jobs(self.ctx.db, self.user, patient_id=row.id, history=False):
-            if self.ctx.jobs.active(job.id):
-                self._follow(job.id)
-                return
+        for status in ("running", "queued"):  # not the patient's finished jobs, however many
+            jobs = job_store.list_jobs(
+                self.ctx.db, self.user, status=status, patient_id=row.id, history=False
+            )
+            for job in jobs:
+                if self.ctx.jobs.active(job.id):
+                    self._follow(job.id)
+                    return
 
     def _follow(self, job_id: int) -> None:
         with self._lock:
