@@ -27,6 +27,7 @@ from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.tables import JOB_STATUSES
+from exogait.stamp import science_stamp
 
 API = "/api/v1"
 SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
@@ -210,6 +211,7 @@ def test_episode(stack) -> None:
     assert [e["id"] for e in listed] == [r.json()["id"], r.json()["id"] - 1]
     stored = c["alice"].get(f"{API}/episodes/{r.json()['id']}").json()
     assert stored["spec"]["k"] == 1.4 and stored["metrics"]["cost"] == here.cost
+    assert stored["stamp"] == science_stamp()  # the server runs this checkout's science
     mine = c["alice"].get(f"{API}/episodes", params={"patient_id": p["id"], "limit": 5})
     assert [e["patient_id"] for e in mine.json()] == [p["id"]]
     assert c["bob"].get(f"{API}/episodes/{r.json()['id']}").status_code == 404
@@ -244,6 +246,7 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     assert saved.status_code == 201, saved.text
     assert saved.json()["version"] == 2 and saved.json()["job_id"] == job_id
     assert saved.json()["k"] == pytest.approx(job["result"]["theta"][0])
+    assert saved.json()["stamp"] == job["stamp"] == science_stamp()
     best = min(job["history"], key=lambda u: u["evaluation"]["cost"])  # the result is the best
     assert job["result"]["theta"] == best["theta"] and job["result"]["update"] == best["index"]
     old = c["alice"].get(f"{API}/patients/{p['id']}/profiles/1").json()

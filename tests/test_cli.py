@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from exogait.stamp import science_stamp
+
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 
 
@@ -98,6 +100,7 @@ def test_episode_table_and_json() -> None:
     out = run("episode", "--slope", "6", "--steps", "2", "--json", "--fixed-step", "0.12")
     data = json.loads(out.stdout)
     assert data["m"] == 2 and data["steps"][0]["g_m"] == pytest.approx(0.12)
+    assert data["stamp"] == science_stamp()
 
 
 @pytest.mark.parametrize(
@@ -227,6 +230,7 @@ def test_learn_small_job_json_and_csv(tmp_path: Path) -> None:
     assert len(data["history"]) == 2 and data["stop_reason"] in {"update limit", "converged"}
     best = min(data["history"], key=lambda u: u["evaluation"]["cost"])
     assert data["theta"] == best["theta"] and data["result_update"] == best["index"]
+    assert data["stamp"] == science_stamp()
     lines = csv_path.read_text().strip().splitlines()
     assert lines[0].startswith("update,k,t,cost") and len(lines) == 3
 

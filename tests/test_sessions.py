@@ -18,9 +18,11 @@ import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import event, inspect, text
+from sqlalchemy import update as sa_update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm.exc import DetachedInstanceError
 
+import exogait
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeSpec
 from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
@@ -42,9 +44,10 @@ from exogait.sessions import (
 )
 from exogait.sessions import db as dbmod
 from exogait.sessions.lease import ServerLease
-from exogait.sessions.tables import Base
+from exogait.sessions.tables import Base, Job
+from exogait.stamp import science_stamp
 
-TABLES = {"users", "patients", "profiles", "jobs", "episodes", "audit_log"}
+TABLES = {"users", "patients", "profiles", "jobs", "episodes", "landscapes", "audit_log"}
 GAIT = {"n_steps": 6, "cost_form": "normalised"}
 
 
@@ -116,6 +119,45 @@ def test_migrations_create_all_tables_and_are_idempotent(db_url: str) -> None:
             assert connection.execute(text("SELECT count(*) FROM alembic_version")).scalar() == 1
             # the hand-written migration builds exactly the schema of the ORM tables
             assert compare_metadata(MigrationContext.configure(connection), Base.metadata) == []
+    finally:
+        engine.dispose()
+
+
+def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str) -> None:
+    """Rows made before stamps keep none (NULL); the downgrade goes back to 0001 cleanly."""
+    from alembic import command
+
+    engine = dbmod.make_engine(db_url)
+
+    def to(revision: str, how=command.upgrade) -> None:
+        with engine.begin() as connection:
+            how(dbmod.alembic_config(connection), revision)
+
+    try:
+        to("0001")
+        with engine.begin() as connection:
+            connection.execute(
+                text(
+                    "INSERT INTO users (id, name, role, token_hash, created_at) "
+                    "VALUES (1, 'old', 'clinician', :hash, CURRENT_TIMESTAMP)"
+                ),
+                {"hash": "0" * 64},
+            )
+            connection.execute(
+                text(
+                    "INSERT INTO episodes (id, owner_id, spec, metrics, created_at) "
+                    "VALUES (7, 1, '{}', '{}', CURRENT_TIMESTAMP)"
+                )
+            )
+        migrate(db_url)
+        assert dbmod.current_revision(db_url) == dbmod.HEAD_REVISION
+        with engine.connect() as connection:
+            assert connection.execute(text("SELECT id, stamp FROM episodes")).all() == [(7, None)]
+        to("0001", command.downgrade)
+        assert "landscapes" not in inspect(engine).get_table_names()
+        assert "stamp" not in {c["name"] for c in inspect(engine).get_columns("episodes")}
+        with engine.connect() as connection:
+            assert connection.execute(text("SELECT id FROM episodes")).all() == [(7,)]
     finally:
         engine.dispose()
 
@@ -616,6 +658,33 @@ def test_mark_interrupted_on_startup(db: Database) -> None:
         db, running, record.to_dict(), checkpoint_after([*records, record])
     )
     assert len(resumed.history) == 2
+
+
+def test_results_carry_the_stamp_and_a_job_resumes_only_under_its_own(db: Database) -> None:
+    """A stamp names the software that made a result; a job with updates made by another
+    version (here: by one from before stamps) is not resumed, one without updates is."""
+    alice, _, _ = three_users(db)
+    patient = new_patient(db, alice)
+    job = jobs.create_job(db, alice, LearnSpec(n_updates=3, seed=7))
+    profile = profiles.create_version(
+        db, alice, patient.id, k=1.5, t=0.1, slope_deg=6.0, weights=CostWeights(), gait={}
+    )
+    episode = episodes.create_episode(db, alice, EpisodeSpec(), {"m": 0})
+    assert job.stamp == profile.stamp == episode.stamp == science_stamp()
+    assert science_stamp().startswith(f"exogait {exogait.__version__}, science ")
+    jobs.set_status(db, job.id, "running")
+    records = [update_record(0)]
+    jobs.append_update(db, job.id, records[0].to_dict(), checkpoint_after(records))
+    jobs.set_status(db, job.id, "interrupted", error=jobs.SERVER_STOPPED)
+    idle = jobs.create_job(db, alice, LearnSpec())
+    jobs.set_status(db, idle.id, "interrupted", error=jobs.SERVER_STOPPED)
+    with db.write() as session:  # as a database upgraded from before stamps holds them
+        session.execute(sa_update(Job).values(stamp=None))
+    with pytest.raises(Conflict, match="a version before stamps; this server runs exogait "):
+        jobs.set_status(db, job.id, "queued")
+    assert jobs.set_status(db, job.id, "cancelled").status == "cancelled"  # still cancellable
+    resumed = jobs.set_status(db, idle.id, "queued")  # nothing learned: it starts afresh here
+    assert (resumed.status, resumed.stamp) == ("queued", science_stamp())
 
 
 # --- episodes -----------------------------------------------------------------------------------

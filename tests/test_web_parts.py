@@ -186,6 +186,40 @@ def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
         jobs.close()
 
 
+class _CountingQueue(JobQueue):
+    """The real job queue, counting the episodes it walks for landscapes."""
+
+    walked = 0
+
+    def walk(self, specs):
+        self.walked += len(specs)
+        return super().walk(specs)
+
+
+def test_a_landscape_is_kept_in_the_database_for_the_same_science(
+    db, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """After a restart (a new cache on the same database) a landscape is read, not walked;
+    under another version of the science it is walked afresh."""
+    import exogait.server.landscape as landscape_module
+
+    spec = LandscapeSpec(EpisodeSpec(slope_deg=6.0, n_steps=1), ks=(1.0, 2.0), ts=(-0.3, 0.1))
+    jobs = _CountingQueue(_NoStore(), workers=1)
+    try:
+        first = LandscapeCache(jobs, db).get(spec)
+        assert jobs.walked == 4
+        again = LandscapeCache(jobs, db).get(spec)  # the server restarted
+        assert jobs.walked == 4
+        assert np.array_equal(again.cost, first.cost) and np.array_equal(again.m, first.m)
+        assert again.m.dtype.kind == "i" and again.spec == spec
+        stamp = landscape_module.science_stamp()
+        monkeypatch.setattr(landscape_module, "science_stamp", lambda: stamp + " (changed)")
+        LandscapeCache(jobs, db).get(spec)
+        assert jobs.walked == 8
+    finally:
+        jobs.close()
+
+
 def test_proxy_answers_503_when_the_live_view_is_unreachable(tmp_path) -> None:
     """A signed-in page request while viser's server is down is a clear 503, not a 500."""
     import httpx

@@ -381,6 +381,7 @@ def create_app(
             gait=p.gait,
             job_id=p.job_id,
             created_by=p.created_by,
+            stamp=p.stamp,
             created_at=p.created_at,
             is_active=p.is_active,
         )

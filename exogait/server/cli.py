@@ -34,6 +34,7 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import Patient, Terrain
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+from exogait.stamp import science_stamp
 
 if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
     from exogait.models.episode import EpisodeResult
@@ -365,7 +366,7 @@ def episode(
         fail_on(exc)
     result = run_episode(spec)
     if as_json:
-        out = result.metrics()
+        out = {**result.metrics(), "stamp": science_stamp()}
         if with_motion and result.motion is not None:
             out["motion"] = {
                 "t": result.motion.t.tolist(),
@@ -529,6 +530,7 @@ def learn(
             "theta": learner.result.theta,
             "result_update": learner.result.index,
             "history": [u.to_dict() for u in learner.history],
+            "stamp": science_stamp(),
         }
         typer.echo(json_text(payload))
     else:

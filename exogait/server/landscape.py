@@ -1,22 +1,33 @@
 """The cost landscape: the cost of eq. (7) over a (k, t) grid, walked by the job runner, cached.
 
 The live view draws it as a heatmap under the PI^2 path. One landscape is one episode per grid
-cell on the shared pool (beside any learning job); the same settings are computed once and
-then served from an in-memory cache for as long as the server runs.
+cell on the shared pool (beside any learning job); the same settings are computed once, kept
+in the database (``sessions.landscapes``, found again after a restart by the same version of
+the science only) and served from an in-memory cache.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
+import logging
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from exogait.models.episode import EpisodeSpec
 from exogait.server.jobs import JobQueue
+from exogait.sessions import Database
+from exogait.sessions import landscapes as landscape_store
+from exogait.sessions.errors import DATABASE_UNAVAILABLE
+from exogait.stamp import science_stamp
+
+log = logging.getLogger("exogait.landscape")
 
 K_RANGE = (0.6, 2.2)
 T_RANGE_M = (-0.25, 0.35)
@@ -62,6 +73,15 @@ class LandscapeSpec:
         """The episode of every cell, row by row (t outer, k inner)."""
         return [dataclasses.replace(self.base, k=k, t=t) for t in self.ts for k in self.ks]
 
+    def to_dict(self) -> dict[str, Any]:
+        return {"base": dataclasses.asdict(self.base), "ks": list(self.ks), "ts": list(self.ts)}
+
+    def key(self) -> str:
+        """Where the database keeps this landscape: a hash of the spec and of the stamp of
+        the software walking it (another version of the science gets another key)."""
+        text = json.dumps({"spec": self.to_dict(), "stamp": science_stamp()}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
 
 @dataclass(frozen=True)
 class Landscape:
@@ -99,10 +119,13 @@ def compute(
 
 class LandscapeCache:
     """Landscapes already computed, least recently used dropped first; one computation per
-    spec at a time (a second caller waits for the first one's result)."""
+    spec at a time (a second caller waits for the first one's result). With a database, a
+    landscape not in memory is looked up there before it is walked, and kept there after:
+    a database that cannot be reached only costs the walk (logged), never the landscape."""
 
-    def __init__(self, jobs: JobQueue, size: int = CACHE_SIZE) -> None:
+    def __init__(self, jobs: JobQueue, db: Database | None = None, size: int = CACHE_SIZE) -> None:
         self.jobs = jobs
+        self.db = db
         self.size = size
         self._done: OrderedDict[LandscapeSpec, Landscape] = OrderedDict()
         self._busy: dict[LandscapeSpec, threading.Lock] = {}
@@ -122,10 +145,10 @@ class LandscapeCache:
             busy = self._busy.setdefault(spec, threading.Lock())
         try:
             with busy:
-                found = self.cached(spec)
-                if found is not None:
-                    return found
-                landscape = compute(self.jobs, spec, on_progress)
+                found = self.cached(spec) or self._stored(spec)
+                landscape = found or compute(self.jobs, spec, on_progress)
+                if found is None:
+                    self._store(landscape)
                 with self._lock:
                     self._done[spec] = landscape
                     while len(self._done) > self.size:
@@ -137,3 +160,28 @@ class LandscapeCache:
             with self._lock:
                 if self._busy.get(spec) is busy and not busy.locked():
                     del self._busy[spec]
+
+    def _stored(self, spec: LandscapeSpec) -> Landscape | None:
+        if self.db is None:
+            return None
+        try:
+            row = landscape_store.find_landscape(self.db, spec.key())
+        except DATABASE_UNAVAILABLE:
+            log.warning("the database is unreachable: the landscape is walked afresh")
+            return None
+        if row is None:
+            return None
+        return Landscape(spec, np.array(row.cost, dtype=float), np.array(row.m, dtype=int))
+
+    def _store(self, landscape: Landscape) -> None:
+        if self.db is None:
+            return
+        spec = landscape.spec
+        try:
+            landscape_store.save_landscape(
+                self.db, spec.key(), spec.to_dict(), landscape.cost.tolist(), landscape.m.tolist()
+            )
+        except DATABASE_UNAVAILABLE:
+            log.warning("the database is unreachable: the landscape is kept in memory only")
+        except Exception:  # e.g. a non-finite cost: shown, but not kept
+            log.exception("the landscape could not be stored; it is kept in memory only")

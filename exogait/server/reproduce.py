@@ -42,6 +42,7 @@ from exogait.models.patient import Patient
 from exogait.server.landscape import K_RANGE, T_RANGE_M, cell_edges, grid_axis
 from exogait.server.outputs import check_file
 from exogait.server.runner import EpisodePool, LearningJob, UpdateEvent
+from exogait.stamp import science_stamp
 
 # --- the experiments -------------------------------------------------------------------------
 
@@ -506,6 +507,7 @@ def reproduce(
     elapsed = time.perf_counter() - started
     stamp = {
         "exogait version": exogait.__version__,
+        "software stamp": science_stamp(),
         "git commit": commit,
         "command": f"`{command}`",
         "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),

@@ -126,6 +126,16 @@ class ProfileCreate(Strict):
     activate: bool = True
 
 
+Stamp = Annotated[
+    str | None,
+    Field(
+        description="the software that made it (``exogait.stamp``): exogait's release, a hash "
+        "of its science's source, mujoco and numpy; a profile saved from a job has the job's; "
+        "null if made before stamps"
+    ),
+]
+
+
 class ProfileOut(BaseModel):
     id: int
     patient_id: int
@@ -137,6 +147,7 @@ class ProfileOut(BaseModel):
     gait: dict[str, Any]
     job_id: int | None
     created_by: int
+    stamp: Stamp
     created_at: datetime
     is_active: bool
 
@@ -185,6 +196,7 @@ class JobOut(BaseModel):
     """One record per completed update."""
     result: dict[str, Any] | None
     error: str | None
+    stamp: Stamp
     created_at: datetime
     started_at: datetime | None = None
     finished_at: datetime | None = None
@@ -211,6 +223,7 @@ class EpisodeOut(BaseModel):
     patient_id: int | None
     spec: dict[str, Any]
     metrics: dict[str, Any]
+    stamp: Stamp
     created_at: datetime
 
 

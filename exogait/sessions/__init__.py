@@ -4,7 +4,9 @@ SQLAlchemy 2 over SQLite (the embedded default, WAL mode) or PostgreSQL, with Al
 migrations shipped in ``migrations/`` and applied by :func:`open_database`. Every write function
 commits before it returns. Functions return detached snapshots of rows (``tables.py``);
 change rows only through the functions of ``users``, ``patients``, ``profiles``, ``jobs``,
-``episodes``. This package imports ``exogait.models`` only, never ``server`` or ``web``.
+``episodes``. Every stored result carries the stamp of the software that made it
+(``exogait.stamp``); walked cost landscapes are kept by ``landscapes``. This package imports
+``exogait.models`` and ``exogait.stamp`` only, never ``server`` or ``web``.
 """
 
 from exogait.sessions.db import (

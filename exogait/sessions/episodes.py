@@ -17,6 +17,7 @@ from exogait.sessions import patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Invalid
 from exogait.sessions.tables import Episode, User, utcnow
+from exogait.stamp import science_stamp
 
 
 def create_episode(
@@ -41,6 +42,7 @@ def create_episode(
             patient_id=patient_id,
             spec=spec_dict,
             metrics=metrics_dict,
+            stamp=science_stamp(),
             created_at=utcnow(),
         )
         session.add(episode)

@@ -12,7 +12,8 @@ Status transitions (anything else raises ``Conflict``)::
 
 ``running`` sets ``started_at``; a final status (succeeded, failed, cancelled, interrupted)
 sets ``finished_at``; ``queued`` clears ``finished_at``, ``error`` and ``result``.
-``succeeded`` needs a ``result``, ``failed`` an ``error``.
+``succeeded`` needs a ``result``, ``failed`` an ``error``. A job resumes only under the
+``stamp`` it was made with (``exogait.stamp``), unless it has no update yet.
 
 ``append_update`` adds one update record to ``history`` and replaces ``checkpoint`` in one
 transaction, only while the job is ``running``: history and checkpoint never disagree, even
@@ -38,6 +39,7 @@ from exogait.sessions import patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
 from exogait.sessions.tables import JOB_KINDS, JOB_STATUSES, Job, User, utcnow
+from exogait.stamp import science_stamp
 
 TRANSITIONS: dict[str, tuple[str, ...]] = {
     "queued": ("running", "cancelled", "failed", "interrupted"),
@@ -80,6 +82,7 @@ def create_job(
             checkpoint=None,
             result=None,
             error=None,
+            stamp=science_stamp(),
             created_at=utcnow(),
         )
         session.add(job)
@@ -176,6 +179,14 @@ def set_status(
         if status not in TRANSITIONS[job.status]:
             allowed = ", ".join(TRANSITIONS[job.status]) or "nothing (it is final)"
             raise Conflict(f"job {job_id} is {job.status}: it can become {allowed}, not {status}")
+        if status == "queued" and job.stamp != science_stamp():
+            if job.history:
+                raise Conflict(
+                    f"job {job_id} was made by {job.stamp or 'a version before stamps'}; this "
+                    f"server runs {science_stamp()}: resuming would mix two versions of the "
+                    "science in one history. Start a new job from its best [k, t]."
+                )
+            job.stamp = science_stamp()  # nothing learned yet: it starts afresh, on this one
         now = utcnow()
         job.status = status
         if status == "queued":

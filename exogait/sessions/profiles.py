@@ -25,6 +25,7 @@ from exogait.sessions import audit, jobs, patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
 from exogait.sessions.tables import Job, Profile, User, utcnow
+from exogait.stamp import science_stamp
 
 Weights = CostWeights | Sequence[float] | Mapping[str, float]
 
@@ -121,7 +122,8 @@ def create_version(
     """Append the next version of the patient's profile (active unless ``activate=False``).
 
     ``gait`` holds the gait settings (a JSON object, e.g. ``{"n_steps": 6}``); ``job_id`` the
-    job that learned the parameters (visible to the actor, of this patient or of none).
+    job that learned the parameters (visible to the actor, of this patient or of none). The
+    version's ``stamp`` is its job's, or else this software's (``exogait.stamp``).
     """
     validate.actor(actor)
     values = {
@@ -139,6 +141,7 @@ def create_version(
         raise Invalid(f"activate must be a bool, got {activate!r}")
     if job_id is not None:
         validate.identifier("job_id", job_id)
+    stamp = science_stamp()
     with db.write() as session:
         patient = patients.require(session, actor, patient_id, lock=True)
         if job_id is not None:
@@ -149,6 +152,7 @@ def create_version(
                 raise NotFound(f"no job {job_id}")
             if job.patient_id is not None and job.patient_id != patient.id:
                 raise Invalid(f"job {job_id} belongs to patient {job.patient_id}, not {patient.id}")
+            stamp = job.stamp  # the parameters are the job's: so is their provenance
         latest = session.scalar(
             select(func.max(Profile.version)).where(Profile.patient_id == patient.id)
         )
@@ -164,6 +168,7 @@ def create_version(
             gait=settings,
             job_id=job_id,
             created_by=actor.id,
+            stamp=stamp,
             created_at=utcnow(),
             is_active=False,
             **values,

@@ -30,6 +30,8 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from sqlalchemy.types import TypeDecorator
 
+from exogait.stamp import STAMP_LENGTH
+
 if TYPE_CHECKING:
     from exogait.models.learning import LearnSpec
     from exogait.models.patient import Patient as Body
@@ -163,6 +165,7 @@ class Job(Base):
     checkpoint: Mapped[dict[str, Any] | None]
     result: Mapped[dict[str, Any] | None]
     error: Mapped[str | None] = mapped_column(Text)
+    stamp: Mapped[str | None] = mapped_column(String(STAMP_LENGTH))  # None: made before stamps
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     started_at: Mapped[datetime | None]
     finished_at: Mapped[datetime | None]
@@ -208,6 +211,7 @@ class Profile(Base):
     gait: Mapped[dict[str, Any]]
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id"))
     created_by: Mapped[int] = mapped_column(ForeignKey("users.id"))
+    stamp: Mapped[str | None] = mapped_column(String(STAMP_LENGTH))  # its job's, or the saver's
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     is_active: Mapped[bool] = mapped_column(Boolean)
 
@@ -232,6 +236,22 @@ class Episode(Base):
     patient_id: Mapped[int | None] = mapped_column(ForeignKey("patients.id"), index=True)
     spec: Mapped[dict[str, Any]]
     metrics: Mapped[dict[str, Any]]
+    stamp: Mapped[str | None] = mapped_column(String(STAMP_LENGTH))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Landscape(Base):
+    """A cost landscape already walked: found by its key, a hash of its spec and the stamp
+    of the software that walked it (a new version of the science walks it afresh)."""
+
+    __tablename__ = "landscapes"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    key: Mapped[str] = mapped_column(String(64), unique=True)
+    stamp: Mapped[str] = mapped_column(String(STAMP_LENGTH))
+    spec: Mapped[dict[str, Any]]
+    cost: Mapped[list[list[float]]] = mapped_column(JSON)
+    m: Mapped[list[list[int]]] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 

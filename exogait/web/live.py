@@ -35,7 +35,7 @@ class LiveView:
     """The viser server, the tickets of proxied connections and the session of each tab."""
 
     def __init__(self, db: Database, jobs: JobQueue, port: int = 0) -> None:
-        self.ctx = LiveContext(db=db, jobs=jobs, landscapes=LandscapeCache(jobs))
+        self.ctx = LiveContext(db=db, jobs=jobs, landscapes=LandscapeCache(jobs, db))
         # A tab that closes mid-frame: viser warns of every update still in flight for it.
         warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
         self._tickets: dict[str, tuple[int, float]] = {}
