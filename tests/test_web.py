@@ -60,6 +60,7 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
             "tokens": tokens,
             "patients": patients,
             "live_port": live_port,
+            "db_url": db_url,
         }
     finally:
         server.stop()
@@ -249,6 +250,47 @@ def test_two_pages_keep_their_own_parameters(live: dict, browser: Browser) -> No
     assert status_text(b) == b_first  # b walked nothing new
     a.context.close()
     b.context.close()
+
+
+def test_a_saved_profile_is_loaded_and_the_settings_save_as_its_next_version(
+    live: dict, browser: Browser
+) -> None:
+    """A clinician coming back finds the patient's active profile on the controls (and walked);
+    the settings chosen then save as the profile's next version."""
+    url, token = live["url"], add_user(live["db_url"], "carol", "clinician")
+    headers = {"Authorization": f"Bearer {token}"}
+    patient = httpx.post(
+        f"{url}{API}/patients",
+        json={"code": "C001", "mass_kg": 75, "height_m": 1.75},
+        headers=headers,
+    ).json()
+    base = f"{url}{API}/patients/{patient['id']}/profiles"
+    saved = {"k": 1.7, "t": 0.05, "slope_deg": 6, "weights": {"w1": 2, "w2": 1, "w3": 1},
+             "gait": {"n_steps": 4}}  # fmt: skip
+    assert httpx.post(base, json=saved, headers=headers).status_code == 201
+    page = open_page(browser, url, token)
+    expect(page.get_by_text(re.compile(r"^profile version 1 \(active.*loaded"))).to_be_visible(
+        timeout=SLOW_MS
+    )
+    for label, shown in (("k", "1.7"), ("t (m)", "0.05"), ("slope (deg)", "6"), ("steps N", "4"),
+                         ("w1 falls", "1"), ("w2 crutch load", "0.5")):  # fmt: skip
+        expect(slider_thumb(page, label)).to_have_attribute("aria-valuenow", shown)
+    assert re.search(r"\b\d+/4 stable steps", wait_for_episode(page))  # its 4 steps walked
+    slope = slider_thumb(page, "slope (deg)")
+    slope.focus()
+    for _ in range(2):
+        slope.press("ArrowRight")  # 6 -> 7 degrees
+    expect(slope).to_have_attribute("aria-valuenow", "7")
+    page.get_by_role("button", name="Save settings as profile").click()
+    expect(
+        page.get_by_text(re.compile(r"^profile version 2 \(active.*these settings"))
+    ).to_be_visible(timeout=SLOW_MS)
+    v2 = httpx.get(f"{base}/2", headers=headers).json()
+    assert (v2["k"], v2["t"], v2["slope_deg"], v2["gait"]) == (
+        1.7, 0.05, 7.0, {"n_steps": 4, "fixed_step_m": None}
+    )  # fmt: skip
+    assert v2["weights"] == {"w1": 1.0, "w2": 0.5, "w3": 0.5} and v2["is_active"]
+    page.context.close()
 
 
 # -- learning ----------------------------------------------------------------------------------

@@ -43,6 +43,7 @@ from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions.tables import User
+from exogait.stamp import science_stamp
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.plots import landscape_image
@@ -100,6 +101,11 @@ def episode_summary(result: EpisodeResult) -> str:
     )
 
 
+def _ranged(handle: Any) -> bool:
+    """Whether a control has a min and a max (a slider), not a checkbox."""
+    return getattr(handle, "min", None) is not None and getattr(handle, "max", None) is not None
+
+
 class LiveSession:
     """The controls and state of one browser tab (see the module docstring)."""
 
@@ -118,8 +124,10 @@ class LiveSession:
         self.player = Player(self._show)
         self.player.on_first_frame = self._first_frame
         self.episodes = EpisodeWorker(self._episode_started, self._episode_done, self._failed)
+        self._loading_profile = False
         self._build_gui()
         ctx.jobs.add_listener(self._job_queued)
+        self._load_profile()
         self._follow_active_job()
         self.rerun()
 
@@ -133,6 +141,7 @@ class LiveSession:
         with gui.add_folder("Patient and gait"):
             self.patient = gui.add_dropdown("Patient", tuple(names), initial_value=names[0])
             self.refresh = gui.add_button("Refresh patient list")
+            self.profile_text = gui.add_markdown("")
             self.k = gui.add_slider("k", DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0], 0.01, 1.53)
             self.t = gui.add_slider("t (m)", DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1], 0.005, 0.13)
             self.slope = gui.add_slider("slope (deg)", 0.0, MAX_SLOPE_DEG, 0.5, 12.0)
@@ -142,6 +151,11 @@ class LiveSession:
             self.w3 = gui.add_slider("w3 pitch variance", 0.0, 1.0, 0.01, round(1 / 3, 2))
             self.fixed = gui.add_checkbox("fixed-step baseline", False)
             self.fixed_m = gui.add_slider("fixed step (m)", 0.05, 0.6, 0.01, 0.15)
+            self.save_settings = gui.add_button(
+                "Save settings as profile",
+                hint="A new active version of the patient's profile: k, t, slope, weights, "
+                "steps N and the fixed step, as set here.",
+            )
         with gui.add_folder("Playback"):
             self.status = gui.add_markdown("starting…")
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1")
@@ -191,8 +205,9 @@ class LiveSession:
 
         for control in (self.k, self.t, self.slope, self.n_steps, self.w1, self.w2, self.w3,
                         self.fixed, self.fixed_m):  # fmt: skip
-            control.on_update(lambda _e: self.rerun())
+            control.on_update(lambda _e: self._control_changed())
         self.patient.on_update(lambda _e: self._patient_changed())
+        self.save_settings.on_click(lambda _e: self._save_settings())
         self.refresh.on_click(lambda _e: self._refresh_patients())
         self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
         self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
@@ -269,8 +284,96 @@ class LiveSession:
         body = self.patient_body()
         if body != self.scene.patient:
             self.scene = HehaScene(self.client, body, float(self.slope.value), self.detailed.value)
+        self._load_profile()
         self._follow_active_job()
         self.rerun()
+
+    def _control_changed(self) -> None:
+        if not self._loading_profile:  # a loaded profile walks once, after all its values
+            self.rerun()
+
+    # -- profiles ----------------------------------------------------------------------------
+
+    def _load_profile(self) -> None:
+        """Put the patient's active profile on the controls: the gait a clinician saved is
+        the one they find when they come back. Without one the controls stay as they are."""
+        row = self.patient_row()
+        try:
+            profile = profile_store.get_active(self.ctx.db, self.user, row.id) if row else None
+        except SessionsError as exc:  # e.g. the patient was deleted since the list was read
+            self.profile_text.content = f"**No profile:** {exc}"
+            return
+        if profile is None:
+            self.profile_text.content = "no saved profile" if row else ""
+            return
+        gait = profile.gait
+        weights = np.array(profile.weights, dtype=float)
+        notes = []
+        if weights.max() > 1.0:  # the sliders go to 1; only the weights' ratios matter to PI^2
+            weights = weights / weights.max()
+            notes.append("weights scaled to the sliders (same ratios)")
+        fixed = gait.get("fixed_step_m")
+        values: list[tuple[Any, Any]] = [
+            (self.k, profile.k),
+            (self.t, profile.t),
+            (self.slope, profile.slope_deg),
+            (self.w1, float(weights[0])),
+            (self.w2, float(weights[1])),
+            (self.w3, float(weights[2])),
+            (self.fixed, fixed is not None),
+        ]
+        if "n_steps" in gait:
+            values.append((self.n_steps, int(gait["n_steps"])))
+        if fixed is not None:
+            values.append((self.fixed_m, float(fixed)))
+        self._loading_profile = True
+        try:
+            with self.client.atomic():
+                for handle, value in values:
+                    clamped = min(max(value, handle.min), handle.max) if _ranged(handle) else value
+                    if clamped != value:
+                        notes.append(f"{handle.label} {value:g} shown as {clamped:g}")
+                    handle.value = clamped
+        finally:
+            self._loading_profile = False
+        self.profile_text.content = self._profile_line(profile, "loaded", notes)
+
+    @staticmethod
+    def _profile_line(profile: Any, what: str, notes: list[str]) -> str:
+        line = (
+            f"profile version {profile.version} (active, "
+            f"{profile.created_at:%Y-%m-%d %H:%M} UTC): {what}"
+        )
+        if profile.stamp != science_stamp():
+            made = profile.stamp or "a version before stamps"
+            line += (
+                f". **Saved under another version of the science** ({made}): check that its "
+                "gait still walks as it did"
+            )
+        return line + "".join(f"; {note}" for note in notes)
+
+    def _save_settings(self) -> None:
+        row = self.patient_row()
+        if row is None:
+            self.notify("Not saved", "the demo patient has no profile: add a patient first", True)
+            return
+        try:
+            spec = self.episode_spec()
+            p = profile_store.create_version(
+                self.ctx.db,
+                self.user,
+                row.id,
+                k=spec.k,
+                t=spec.t,
+                slope_deg=spec.slope_deg,
+                weights=spec.weights,
+                gait={"n_steps": spec.n_steps, "fixed_step_m": spec.fixed_step_m},
+            )
+        except (SessionsError, ValueError) as exc:
+            self.notify("Not saved", str(exc), error=True)
+            return
+        self.notify("Profile saved", f"version {p.version} of {row.code}'s profile, active")
+        self.profile_text.content = self._profile_line(p, "saved from these settings", [])
 
     def _episode_started(self, spec: EpisodeSpec, track: Track) -> None:
         if abs(spec.slope_deg - self.scene.slope_deg) > 1e-9:
@@ -478,6 +581,7 @@ class LiveSession:
             return
         self.notify("Profile saved", f"version {p.version} of the patient's profile, active")
         self.job_text.content += f" — saved as profile version {p.version}"
+        self.profile_text.content = self._profile_line(p, "saved from the learned gait", [])
 
     # -- the cost landscape ------------------------------------------------------------------
 
