@@ -18,7 +18,7 @@ import viser
 import websockets.exceptions
 import websockets.sync.client
 import zstandard
-from playwright.sync_api import Browser, Page, expect, sync_playwright
+from playwright.sync_api import Browser, Locator, Page, expect, sync_playwright
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from serving import Server, add_user, free_port
 
@@ -104,6 +104,12 @@ def wait_for_episode(page: Page, previous: str | None = None) -> str:
             return text
         page.wait_for_timeout(100)
     raise AssertionError("no new episode finished")
+
+
+def text_box(page: Page, label: str) -> Locator:
+    """The text input of the row labelled ``label`` (viser's label names another id)."""
+    row = "xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input"
+    return page.locator("label", has_text=re.compile(f"^{re.escape(label)}$")).first.locator(row)
 
 
 def step_table(page: Page) -> str:
@@ -252,18 +258,27 @@ def test_two_pages_keep_their_own_parameters(live: dict, browser: Browser) -> No
     b.context.close()
 
 
-def test_a_saved_profile_is_loaded_and_the_settings_save_as_its_next_version(
+def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_next(
     live: dict, browser: Browser
 ) -> None:
-    """A clinician coming back finds the patient's active profile on the controls (and walked);
-    the settings chosen then save as the profile's next version."""
+    """A clinician adds a patient on the page; coming back (a new page) after a profile was
+    saved for it, finds that profile on the controls (and walked); the settings chosen then
+    save as the profile's next version."""
     url, token = live["url"], add_user(live["db_url"], "carol", "clinician")
     headers = {"Authorization": f"Bearer {token}"}
-    patient = httpx.post(
-        f"{url}{API}/patients",
-        json={"code": "C001", "mass_kg": 75, "height_m": 1.75},
-        headers=headers,
-    ).json()
+    first = open_page(browser, url, token)
+    first.get_by_text("New patient").click()
+    text_box(first, "code").fill("C001")
+    set_number(first, "mass (kg)", "80")
+    first.get_by_role("button", name="Add patient").click()
+    expect(labelled(first, "Patient")).to_have_value(re.compile(r"^C001 \(#\d+, 80 kg, 1.75 m\)"))
+    expect(first.get_by_text("no saved profile")).to_be_visible(timeout=SLOW_MS)
+    text_box(first, "code").fill("C001")
+    first.get_by_role("button", name="Add patient").click()  # the code is taken now: refused
+    expect(first.get_by_text("Patient not added")).to_be_visible(timeout=SLOW_MS)
+    first.context.close()
+    (patient,) = httpx.get(f"{url}{API}/patients", headers=headers).json()
+    assert (patient["code"], patient["mass_kg"], patient["height_m"]) == ("C001", 80, 1.75)
     base = f"{url}{API}/patients/{patient['id']}/profiles"
     saved = {"k": 1.7, "t": 0.05, "slope_deg": 6, "weights": {"w1": 2, "w2": 1, "w3": 1},
              "gait": {"n_steps": 4}}  # fmt: skip

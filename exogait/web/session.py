@@ -29,7 +29,7 @@ from exogait.models.limits import (
     MAX_UPDATES,
     ROLLOUTS_RANGE,
 )
-from exogait.models.patient import Patient
+from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG, Patient
 from exogait.models.pi2 import (
     DEFAULT_KT_HIGH,
     DEFAULT_KT_LOW,
@@ -156,6 +156,13 @@ class LiveSession:
                 hint="A new active version of the patient's profile: k, t, slope, weights, "
                 "steps N and the fixed step, as set here.",
             )
+        with gui.add_folder("New patient", expand_by_default=False):
+            self.new_code = gui.add_text("code", "", hint="pseudonymous, e.g. P-017")
+            self.new_mass = gui.add_number("mass (kg)", 75.0, min=MASS_RANGE_KG[0],
+                                           max=MASS_RANGE_KG[1], step=0.5)  # fmt: skip
+            self.new_height = gui.add_number("height (m)", 1.75, min=HEIGHT_RANGE_M[0],
+                                             max=HEIGHT_RANGE_M[1], step=0.01)  # fmt: skip
+            self.add_patient = gui.add_button("Add patient")
         with gui.add_folder("Playback"):
             self.status = gui.add_markdown("starting…")
             self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1")
@@ -209,6 +216,7 @@ class LiveSession:
         self.patient.on_update(lambda _e: self._patient_changed())
         self.save_settings.on_click(lambda _e: self._save_settings())
         self.refresh.on_click(lambda _e: self._refresh_patients())
+        self.add_patient.on_click(lambda _e: self._add_patient())
         self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
         self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
         self.detailed.on_update(lambda _e: self.scene.set_lighting(self.detailed.value))
@@ -271,14 +279,33 @@ class LiveSession:
         self.status.content = "simulating…"
         self.episodes.request(spec)
 
-    def _refresh_patients(self) -> None:
-        """Re-read the clinician's patients (added or renamed since the tab opened)."""
+    def _refresh_patients(self, select_id: int | None = None) -> None:
+        """Re-read the clinician's patients (added or renamed since the tab opened); keep the
+        one shown, or show ``select_id``."""
         current = self.patient_row()
+        wanted = select_id if select_id is not None else (current.id if current else None)
         self._patients = patient_store.list_patients(self.ctx.db, self.user)
         names = self._patient_names()
-        keep = [self._patient_label(p) for p in self._patients if current and p.id == current.id]
+        keep = [self._patient_label(p) for p in self._patients if p.id == wanted]
         self.patient.options = tuple(names)
         self.patient.value = keep[0] if keep else names[0]
+
+    def _add_patient(self) -> None:
+        """A new patient of this clinician, from the form; shown at once."""
+        try:
+            p = patient_store.create_patient(
+                self.ctx.db,
+                self.user,
+                code=self.new_code.value.strip(),
+                mass_kg=float(self.new_mass.value),
+                height_m=float(self.new_height.value),
+            )
+        except SessionsError as exc:  # a bad or taken code, a mass outside the human range...
+            self.notify("Patient not added", str(exc), error=True)
+            return
+        self.new_code.value = ""
+        self.notify("Patient added", f"{p.code}: {p.mass_kg:g} kg, {p.height_m:g} m")
+        self._refresh_patients(select_id=p.id)
 
     def _patient_changed(self) -> None:
         body = self.patient_body()
