@@ -35,3 +35,8 @@ def science_stamp() -> str:
     )
     stamp = f"exogait {exogait.__version__}, science {digest.hexdigest()[:12]}, {libraries}"
     return stamp[:STAMP_LENGTH]
+
+
+def made_by(stamp: str | None) -> str:
+    """A stored stamp as text; rows made before stamps have none."""
+    return stamp or "a version before stamps"

@@ -443,9 +443,9 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
 
 
 def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(own_postgres) -> None:
-    """During an outage a waiting job is cancelled (at once, as always) and the running job
-    fails on its next update; both ends are written once the database is back, and the
-    runner goes on with the next job."""
+    """During an outage a waiting job is cancelled (at once, as always: the live view's path)
+    and the running job fails on its next update; both ends are written once the database is
+    back, the retrying stops, and the runner goes on with the next job."""
     db = open_database(own_postgres.url.render_as_string(hide_password=False))
     user, _ = user_store.create_user(db, "hal", "clinician")
     queue = JobQueue(DatabaseJobStore(db), workers=1)
@@ -461,7 +461,7 @@ def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(own_post
         own_postgres.block()
         assert queue.cancel(waiting.id) == "cancelled"  # taken, though not yet written
         assert queue.subscribe(waiting.id) is None  # its stream has ended
-        with pytest.raises(DATABASE_UNAVAILABLE):  # (the API answers 503)
+        with pytest.raises(DATABASE_UNAVAILABLE):
             queue.cancel(waiting.id)  # asked again, it tries to write the cancel now
         got = []
         while (event := events.get(timeout=60)) is not None:
@@ -469,11 +469,7 @@ def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(own_post
         assert got[-1]["type"] == "end" and got[-1]["status"] == "failed"
         assert "OperationalError" in got[-1]["error"]
         own_postgres.unblock()
-        until(
-            lambda: job_store.load_job(db, waiting.id).status != "queued",
-            30,
-            "the cancel was not written after the outage",
-        )
+        until(lambda: queue._recorder is None, 30, "the kept ends were not all written")
         assert job_store.load_job(db, waiting.id).status == "cancelled"
         ended = job_store.load_job(db, running.id)
         assert (ended.status, ended.error) == ("failed", got[-1]["error"])

@@ -129,6 +129,7 @@ class State:
         # any (the running one ends after its update in progress); the API still answers.
         log.error("%s; this server runs no more learning jobs until it is restarted", message)
         self.jobs.stop()
+        self.jobs.forget_unrecorded()
 
     def stopping(self) -> None:
         """The server was asked to stop: end the running job after its update in progress
@@ -624,6 +625,8 @@ def create_app(
                 if outcome == "requested":
                     response.status_code = 202
                 return job_out(await run_in_threadpool(require_job, st, user, job_id))
+            # It ended meanwhile (an end written late, after an outage): answer by what it is.
+            job = await run_in_threadpool(require_job, st, user, job_id)
         if job.status == "interrupted":
             job = await run_in_threadpool(job_store.set_status, st.db, job_id, "cancelled")
             return job_out(job)

@@ -214,7 +214,12 @@ class JobQueue:
             if entry is None and kept is None:
                 return None
         if kept is not None:  # it ended while the database was away: record that first
-            self._record(job_id, kept)
+            try:
+                self._record(job_id, kept)
+            except DATABASE_UNAVAILABLE:
+                raise
+            except Exception:  # refused: the database holds another end, the caller reads it
+                return None
             return "cancelled" if kept.status == "cancelled" else None
         with self._lock:
             entry = self._entries.get(job_id)
@@ -315,6 +320,14 @@ class JobQueue:
                 sorted(self._unrecorded),
             )
 
+    def forget_unrecorded(self) -> None:
+        """Write no kept end any more: another server serves the database now and has taken
+        these jobs for dead (``interrupted``); a late write would overwrite its own."""
+        with self._lock:
+            forgotten, self._unrecorded = sorted(self._unrecorded), {}
+        if forgotten:
+            log.error("the ends of jobs %s are not recorded: another server took them", forgotten)
+
     # -- job ends the database could not take --------------------------------------------------
 
     def _record(self, job_id: int, end: _End) -> None:
@@ -332,6 +345,12 @@ class JobQueue:
                     )
                     self._recorder.start()
             raise
+        except Exception:
+            self._drop_kept(job_id, end)
+            raise
+        self._drop_kept(job_id, end)
+
+    def _drop_kept(self, job_id: int, end: _End) -> None:
         with self._lock:
             if self._unrecorded.get(job_id) is end:
                 del self._unrecorded[job_id]

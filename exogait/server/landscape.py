@@ -145,10 +145,11 @@ class LandscapeCache:
             busy = self._busy.setdefault(spec, threading.Lock())
         try:
             with busy:
-                found = self.cached(spec) or self._stored(spec)
+                key = spec.key() if self.db is not None else ""
+                found = self.cached(spec) or self._stored(spec, key)
                 landscape = found or compute(self.jobs, spec, on_progress)
                 if found is None:
-                    self._store(landscape)
+                    self._store(landscape, key)
                 with self._lock:
                     self._done[spec] = landscape
                     while len(self._done) > self.size:
@@ -161,11 +162,11 @@ class LandscapeCache:
                 if self._busy.get(spec) is busy and not busy.locked():
                     del self._busy[spec]
 
-    def _stored(self, spec: LandscapeSpec) -> Landscape | None:
+    def _stored(self, spec: LandscapeSpec, key: str) -> Landscape | None:
         if self.db is None:
             return None
         try:
-            row = landscape_store.find_landscape(self.db, spec.key())
+            row = landscape_store.find_landscape(self.db, key)
         except DATABASE_UNAVAILABLE:
             log.warning("the database is unreachable: the landscape is walked afresh")
             return None
@@ -173,13 +174,16 @@ class LandscapeCache:
             return None
         return Landscape(spec, np.array(row.cost, dtype=float), np.array(row.m, dtype=int))
 
-    def _store(self, landscape: Landscape) -> None:
+    def _store(self, landscape: Landscape, key: str) -> None:
         if self.db is None:
             return
-        spec = landscape.spec
         try:
             landscape_store.save_landscape(
-                self.db, spec.key(), spec.to_dict(), landscape.cost.tolist(), landscape.m.tolist()
+                self.db,
+                key,
+                landscape.spec.to_dict(),
+                landscape.cost.tolist(),
+                landscape.m.tolist(),
             )
         except DATABASE_UNAVAILABLE:
             log.warning("the database is unreachable: the landscape is kept in memory only")

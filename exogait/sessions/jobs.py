@@ -39,7 +39,7 @@ from exogait.sessions import patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
 from exogait.sessions.tables import JOB_KINDS, JOB_STATUSES, Job, User, utcnow
-from exogait.stamp import science_stamp
+from exogait.stamp import made_by, science_stamp
 
 TRANSITIONS: dict[str, tuple[str, ...]] = {
     "queued": ("running", "cancelled", "failed", "interrupted"),
@@ -182,7 +182,7 @@ def set_status(
         if status == "queued" and job.stamp != science_stamp():
             if job.history:
                 raise Conflict(
-                    f"job {job_id} was made by {job.stamp or 'a version before stamps'}; this "
+                    f"job {job_id} was made by {made_by(job.stamp)}; this "
                     f"server runs {science_stamp()}: resuming would mix two versions of the "
                     "science in one history. Start a new job from its best [k, t]."
                 )

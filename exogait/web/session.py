@@ -42,8 +42,9 @@ from exogait.sessions import Database, SessionsError
 from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
+from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.tables import User
-from exogait.stamp import science_stamp
+from exogait.stamp import made_by, science_stamp
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.plots import landscape_image
@@ -292,6 +293,9 @@ class LiveSession:
 
     def _add_patient(self) -> None:
         """A new patient of this clinician, from the form; shown at once."""
+        if self.new_mass.value is None or self.new_height.value is None:  # a box left empty
+            self.notify("Patient not added", "give the mass (kg) and height (m)", error=True)
+            return
         try:
             p = patient_store.create_patient(
                 self.ctx.db,
@@ -372,10 +376,9 @@ class LiveSession:
             f"{profile.created_at:%Y-%m-%d %H:%M} UTC): {what}"
         )
         if profile.stamp != science_stamp():
-            made = profile.stamp or "a version before stamps"
             line += (
-                f". **Saved under another version of the science** ({made}): check that its "
-                "gait still walks as it did"
+                f". **Saved under another version of the science** ({made_by(profile.stamp)}): "
+                "check that its gait still walks as it did"
             )
         return line + "".join(f"; {note}" for note in notes)
 
@@ -493,7 +496,15 @@ class LiveSession:
 
     def _cancel_learning(self) -> None:
         # A waiting job is cancelled at once, and its end event says so.
-        if self.job_id is not None and self.ctx.jobs.cancel(self.job_id) == "requested":
+        if self.job_id is None:
+            return
+        try:
+            outcome = self.ctx.jobs.cancel(self.job_id)
+        except DATABASE_UNAVAILABLE:  # a repeated cancel of a job ended during an outage
+            self.notify("Cancel not recorded yet", "the database is unreachable; it is "
+                        "recorded when the database is back", error=True)  # fmt: skip
+            return
+        if outcome == "requested":
             self.job_text.content = f"job {self.job_id}: cancelling after this update…"
 
     def _job_queued(self, job_id: int) -> None:
@@ -514,14 +525,18 @@ class LiveSession:
         row = self.patient_row()
         if row is None:
             return
-        for status in ("running", "queued"):  # not the patient's finished jobs, however many
-            jobs = job_store.list_jobs(
+        # Not the patient's finished jobs, however many. Queued ones are read first: a job
+        # that starts between the two reads is then in one of them.
+        found = {
+            status: job_store.list_jobs(
                 self.ctx.db, self.user, status=status, patient_id=row.id, history=False
             )
-            for job in jobs:
-                if self.ctx.jobs.active(job.id):
-                    self._follow(job.id)
-                    return
+            for status in ("queued", "running")
+        }
+        for job in found["running"] + found["queued"]:
+            if self.ctx.jobs.active(job.id):
+                self._follow(job.id)
+                return
 
     def _follow(self, job_id: int) -> None:
         with self._lock:
