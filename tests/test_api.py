@@ -22,7 +22,7 @@ from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
 from exogait.server.jobs import JobQueue
 from exogait.server.runner import EpisodePool, LearningJob
-from exogait.sessions import Database, open_database
+from exogait.sessions import Database, audit, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
@@ -166,7 +166,7 @@ def test_patient_crud_and_soft_delete(stack) -> None:
 
 
 def test_profiles_are_versioned_and_trajectory(stack) -> None:
-    _, c = stack
+    server, c = stack
     p = make_patient(c["alice"])
     base = f"{API}/patients/{p['id']}/profiles"
     v1 = c["alice"].post(base, json={"k": 1.53, "t": 0.13, "slope_deg": 6}).json()
@@ -191,6 +191,10 @@ def test_profiles_are_versioned_and_trajectory(stack) -> None:
     assert lines[0] == "t_s,hip_r_rad,knee_r_rad,hip_l_rad,knee_l_rad"
     assert len(lines) == len(data["t"]) + 1
     assert c["bob"].get(f"{API}/profiles/{v1['id']}/trajectory").status_code == 404
+    with Database(server.db_url) as db:  # each export is logged: who, when, which format
+        exported = [e for e in audit.list_entries(db, entity="profile", entity_id=v1["id"])
+                    if e.action == "export"]  # fmt: skip
+    assert [e.new["format"] for e in exported] == ["json", "csv"]
 
 
 def test_episode(stack) -> None:

@@ -22,6 +22,7 @@ from playwright.sync_api import Browser, Locator, Page, expect, sync_playwright
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from serving import Server, add_user, free_port
 
+from exogait.sessions import Database, audit
 from exogait.web.bench import (
     CHROMIUM,
     CHROMIUM_ARGS,
@@ -305,6 +306,16 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
         1.7, 0.05, 7.0, {"n_steps": 4, "fixed_step_m": None}
     )  # fmt: skip
     assert v2["weights"] == {"w1": 1.0, "w2": 0.5, "w3": 0.5} and v2["is_active"]
+    with page.expect_download(timeout=SLOW_MS) as download:  # for the exoskeleton
+        page.get_by_role("button", name="Download gait cycle (CSV)").click()
+    assert download.value.suggested_filename == "C001_profile_v2_gait_cycle.csv"
+    lines = Path(download.value.path()).read_text().splitlines()
+    assert lines[0] == "t_s,hip_r_rad,knee_r_rad,hip_l_rad,knee_l_rad" and len(lines) > 300
+    with Database(live["db_url"]) as db:  # the export is logged
+        logged = audit.list_entries(db, entity="profile", entity_id=v2["id"])
+    assert [(e.action, e.actor_id, e.new["format"]) for e in logged if e.action == "export"] == [
+        ("export", logged[0].actor_id, "csv")
+    ]
     page.context.close()
 
 

@@ -13,8 +13,6 @@ anything unexpected is logged and answered 500 with a short message, never a sta
 from __future__ import annotations
 
 import asyncio
-import csv
-import io
 import json
 import logging
 import re
@@ -35,8 +33,8 @@ from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
-from exogait.models.trajectory import JOINTS, cycle_spec, gait_cycle_of
-from exogait.server import schemas
+from exogait.models.trajectory import gait_cycle_of
+from exogait.server import exports, schemas
 from exogait.server.jobs import JobQueue, QueueFull, launch, started_event
 from exogait.server.runner import UpdateEvent
 from exogait.sessions import (
@@ -450,32 +448,12 @@ def create_app(
         profile = await run_in_threadpool(profile_store.get_profile, st.db, user, profile_id)
         found(profile, "profile", profile_id)
         patient = await run_in_threadpool(require_patient, st, user, profile.patient_id)
-        spec = EpisodeSpec(
-            k=profile.k,
-            t=profile.t,
-            slope_deg=profile.slope_deg,
-            n_steps=2,
-            fixed_step_m=profile.gait.get("fixed_step_m"),
-            patient=patient.body(),
-        )
-        cycle = gait_cycle_of(await walk_on_runner(st, cycle_spec(spec)))
+        spec = exports.profile_cycle_spec(profile, patient.body())
+        cycle = gait_cycle_of(await walk_on_runner(st, spec))
+        await run_in_threadpool(profile_store.record_export, st.db, user, profile_id, format)
         if format == "json":
-            return JSONResponse(
-                {
-                    "profile_id": profile_id,
-                    "rate_hz": cycle.rate_hz,
-                    "stable": cycle.stable,
-                    "unit": "rad",
-                    "t": cycle.t.tolist(),
-                    **{j: cycle.angles[j].tolist() for j in JOINTS},
-                }
-            )
-        out = io.StringIO()
-        writer = csv.writer(out)
-        writer.writerow(["t_s", *(f"{j}_rad" for j in JOINTS)])
-        for i, t in enumerate(cycle.t):
-            writer.writerow([f"{t:.3f}", *(f"{cycle.angles[j][i]:.6f}" for j in JOINTS)])
-        return Response(out.getvalue(), media_type="text/csv")
+            return JSONResponse(exports.cycle_json(cycle, profile_id))
+        return Response(exports.cycle_csv(cycle), media_type="text/csv")
 
     # -- episodes ----------------------------------------------------------------------------
 

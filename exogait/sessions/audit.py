@@ -2,7 +2,8 @@
 
 Rows are written by ``patients`` and ``profiles`` in the same transaction as the change they
 describe, so a change is never stored without its audit row (nor the other way round).
-Actions: ``create``, ``update``, ``delete`` (patients), ``create``, ``activate`` (profiles).
+Actions: ``create``, ``update``, ``delete``, ``restore`` (patients), ``create``, ``activate``
+and ``export`` (profiles: its gait cycle handed out for the exoskeleton, by whom and when).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from exogait.sessions.db import Database
 from exogait.sessions.errors import Invalid
 from exogait.sessions.tables import AUDIT_ENTITIES, AuditEntry, User, utcnow
 
-ACTIONS = ("create", "update", "delete", "restore", "activate")
+ACTIONS = ("create", "update", "delete", "restore", "activate", "export")
 
 
 def record(

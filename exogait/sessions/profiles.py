@@ -29,6 +29,8 @@ from exogait.stamp import science_stamp
 
 Weights = CostWeights | Sequence[float] | Mapping[str, float]
 
+EXPORT_FORMATS = ("csv", "json")
+
 
 def snapshot(profile: Profile) -> dict[str, Any]:
     """The audited values of a profile version."""
@@ -282,3 +284,15 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
         job_id=job_id,
         activate=activate,
     )
+
+
+def record_export(db: Database, actor: User, profile_id: int, fmt: str) -> None:
+    """Log that the actor took the profile's gait cycle out (as ``fmt``: csv or json)."""
+    validate.actor(actor)
+    validate.identifier("profile_id", profile_id)
+    with db.write() as session:
+        profile = session.get(Profile, profile_id)
+        if profile is None or not patients.find(session, actor, profile.patient_id):
+            raise NotFound(f"no profile {profile_id}")
+        new = {"format": validate.choice("format", fmt, EXPORT_FORMATS), "stamp": science_stamp()}
+        audit.record(session, actor, "profile", profile_id, "export", None, new)

@@ -36,6 +36,8 @@ from exogait.models.pi2 import (
     DEFAULT_KT_SIGMA,
     DEFAULT_LAMBDA,
 )
+from exogait.models.trajectory import gait_cycle_of
+from exogait.server import exports
 from exogait.server.jobs import JobQueue, QueueFull, launch
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.sessions import Database, SessionsError
@@ -157,6 +159,11 @@ class LiveSession:
                 hint="A new active version of the patient's profile: k, t, slope, weights, "
                 "steps N and the fixed step, as set here.",
             )
+            self.download = gui.add_button(
+                "Download gait cycle (CSV)",
+                hint="The active profile's hip and knee angles over one gait cycle at 100 Hz, "
+                "for the exoskeleton (walked by physics; the export is logged).",
+            )
         with gui.add_folder("New patient", expand_by_default=False):
             self.new_code = gui.add_text("code", "", hint="pseudonymous, e.g. P-017")
             self.new_mass = gui.add_number("mass (kg)", 75.0, min=MASS_RANGE_KG[0],
@@ -216,6 +223,7 @@ class LiveSession:
             control.on_update(lambda _e: self._control_changed())
         self.patient.on_update(lambda _e: self._patient_changed())
         self.save_settings.on_click(lambda _e: self._save_settings())
+        self.download.on_click(lambda _e: self._download_cycle())
         self.refresh.on_click(lambda _e: self._refresh_patients())
         self.add_patient.on_click(lambda _e: self._add_patient())
         self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
@@ -381,6 +389,40 @@ class LiveSession:
                 "check that its gait still walks as it did"
             )
         return line + "".join(f"; {note}" for note in notes)
+
+    def _download_cycle(self) -> None:
+        """The active profile's gait cycle as CSV, walked on the job runner (as over REST)."""
+        row = self.patient_row()
+        try:
+            profile = profile_store.get_active(self.ctx.db, self.user, row.id) if row else None
+        except SessionsError as exc:
+            self.notify("Not exported", str(exc), error=True)
+            return
+        if row is None or profile is None:
+            self.notify("Not exported", "only a saved profile is exported: save one first", True)
+            return
+        self.download.disabled = True
+
+        def work() -> None:
+            try:
+                spec = exports.profile_cycle_spec(profile, row.body())
+                cycle = gait_cycle_of(self.ctx.jobs.walk([spec])[0])
+                if not cycle.stable:
+                    self.notify("Not exported", f"profile version {profile.version}'s gait "
+                                "falls within its first cycle", error=True)  # fmt: skip
+                    return
+                profile_store.record_export(self.ctx.db, self.user, profile.id, "csv")
+                name = f"{row.code}_profile_v{profile.version}_gait_cycle.csv"
+                self.client.send_file_download(
+                    name, exports.cycle_csv(cycle).encode(), save_immediately=True
+                )
+            except Exception as exc:
+                log.exception("gait cycle export failed")
+                self.notify("Not exported", str(exc), error=True)
+            finally:
+                self.download.disabled = False
+
+        threading.Thread(target=work, name="exogait-export", daemon=True).start()
 
     def _save_settings(self) -> None:
         row = self.patient_row()
