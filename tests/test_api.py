@@ -22,11 +22,11 @@ from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
 from exogait.server.jobs import JobQueue
 from exogait.server.runner import EpisodePool, LearningJob
-from exogait.sessions import Database, audit, open_database
+from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
-from exogait.sessions.tables import JOB_STATUSES
+from exogait.sessions.tables import AUDIT_ENTITIES, JOB_STATUSES
 from exogait.stamp import science_stamp
 
 API = "/api/v1"
@@ -124,6 +124,7 @@ def test_health_and_docs_need_no_token(stack) -> None:
     assert set(trajectory["responses"]["200"]["content"]) == {"application/json", "text/csv"}
     statuses = schema["components"]["schemas"]["JobOut"]["properties"]["status"]["enum"]
     assert tuple(statuses) == get_args(schemas.JobStatus) == JOB_STATUSES
+    assert get_args(schemas.AuditEntity) == AUDIT_ENTITIES
 
 
 def test_auth(stack, db_url: str) -> None:
@@ -166,7 +167,7 @@ def test_patient_crud_and_soft_delete(stack) -> None:
 
 
 def test_profiles_are_versioned_and_trajectory(stack) -> None:
-    server, c = stack
+    _, c = stack
     p = make_patient(c["alice"])
     base = f"{API}/patients/{p['id']}/profiles"
     v1 = c["alice"].post(base, json={"k": 1.53, "t": 0.13, "slope_deg": 6}).json()
@@ -191,10 +192,17 @@ def test_profiles_are_versioned_and_trajectory(stack) -> None:
     assert lines[0] == "t_s,hip_r_rad,knee_r_rad,hip_l_rad,knee_l_rad"
     assert len(lines) == len(data["t"]) + 1
     assert c["bob"].get(f"{API}/profiles/{v1['id']}/trajectory").status_code == 404
-    with Database(server.db_url) as db:  # each export is logged: who, when, which format
-        exported = [e for e in audit.list_entries(db, entity="profile", entity_id=v1["id"])
-                    if e.action == "export"]  # fmt: skip
-    assert [e.new["format"] for e in exported] == ["json", "csv"]
+    # Each export is logged: who, when, which format; the log is for admins only.
+    log = c["root"].get(f"{API}/audit", params={"entity": "profile", "entity_id": v1["id"]})
+    assert log.status_code == 200, log.text
+    exported = [e for e in log.json() if e["action"] == "export"]
+    assert [e["new"]["format"] for e in exported] == ["json", "csv"]
+    assert {e["actor_id"] for e in exported} == {log.json()[0]["actor_id"]}  # alice made it too
+    assert exported[0]["new"]["stamp"] == science_stamp()
+    assert c["alice"].get(f"{API}/audit").status_code == 403
+    page = c["root"].get(f"{API}/audit", params={"after_id": exported[0]["id"], "limit": 1})
+    assert [e["id"] for e in page.json()] == [exported[1]["id"]]
+    assert c["root"].get(f"{API}/audit", params={"entity_id": 1}).status_code == 422
 
 
 def test_episode(stack) -> None:

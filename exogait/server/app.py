@@ -43,6 +43,7 @@ from exogait.sessions import (
     Forbidden,
     Invalid,
     NotFound,
+    audit,
     open_database,
     validate,
 )
@@ -481,6 +482,31 @@ def create_app(
             episode_store.create_episode, st.db, user, spec, metrics, patient_id=body.patient_id
         )
         return {"id": row.id, **metrics}
+
+    @api.get("/audit")
+    async def read_audit_log(
+        st: StateDep,
+        user: UserDep,
+        entity: Annotated[schemas.AuditEntity | None, Query()] = None,
+        entity_id: Annotated[int | None, Query(ge=1, le=MAX_ID, description="needs entity")] = None,
+        actor_id: Annotated[int | None, Query(ge=1, le=MAX_ID, description="by this user")] = None,
+        after_id: AfterId = None,
+        limit: Limit = None,
+    ) -> list[schemas.AuditOut]:
+        """The audit log, oldest first (admins only): patients and profiles made, changed,
+        deleted, restored, activated, and gait cycles exported."""
+        rows = await run_in_threadpool(
+            lambda: audit.read_log(
+                st.db,
+                user,
+                entity=entity,
+                entity_id=entity_id,
+                actor_id=actor_id,
+                after_id=after_id,
+                limit=limit,
+            )
+        )
+        return [schemas.AuditOut.model_validate(r) for r in rows]
 
     @api.get("/episodes")
     async def list_episodes(

@@ -25,6 +25,7 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+from exogait.sessions.audit import ACTIONS as AUDIT_ACTIONS
 
 
 class Strict(BaseModel):
@@ -225,6 +226,25 @@ class EpisodeOut(BaseModel):
     metrics: dict[str, Any]
     stamp: Stamp
     created_at: datetime
+
+
+AuditEntity = Literal["patient", "profile"]
+"""What the audit log is about (``sessions.tables.AUDIT_ENTITIES``; a test keeps them equal)."""
+
+
+class AuditOut(BaseModel):
+    """Who did what to which patient or profile, when, from what to what."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    actor_id: int
+    at: datetime
+    entity: AuditEntity
+    entity_id: int
+    action: str = Field(description=f"one of {', '.join(AUDIT_ACTIONS)}")
+    old: dict[str, Any] | None
+    new: dict[str, Any] | None
 
 
 class ErrorOut(BaseModel):

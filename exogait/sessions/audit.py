@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 
 from exogait.sessions import validate
 from exogait.sessions.db import Database
-from exogait.sessions.errors import Invalid
+from exogait.sessions.errors import Forbidden, Invalid
 from exogait.sessions.tables import AUDIT_ENTITIES, AuditEntry, User, utcnow
 
 ACTIONS = ("create", "update", "delete", "restore", "activate", "export")
@@ -48,16 +48,29 @@ def record(
     return entry
 
 
+def read_log(db: Database, reader: User, **filters: Any) -> list[AuditEntry]:
+    """``list_entries`` for a reader who must be an admin (``Forbidden`` otherwise): the log
+    names every clinician's patients."""
+    validate.actor(reader)
+    if not reader.is_admin:
+        raise Forbidden("only an admin may read the audit log")
+    return list_entries(db, **filters)
+
+
 def list_entries(
     db: Database,
     *,
     entity: str | None = None,
     entity_id: int | None = None,
     actor_id: int | None = None,
+    after_id: int | None = None,
+    limit: int | None = None,
 ) -> list[AuditEntry]:
-    """Audit rows, oldest first, filtered by entity (and id) and actor.
+    """Audit rows, oldest first, filtered by entity (and id) and actor; a page of them with
+    ``after_id`` and ``limit``.
 
-    No access control: for admins, or after the caller checked that the entity is visible.
+    No access control: for admins (``read_log``), or after the caller checked that the entity
+    is visible.
     """
     query = select(AuditEntry).order_by(AuditEntry.id)
     if entity is not None:
@@ -68,5 +81,6 @@ def list_entries(
         query = query.where(AuditEntry.entity_id == validate.identifier("entity_id", entity_id))
     if actor_id is not None:
         query = query.where(AuditEntry.actor_id == validate.identifier("actor_id", actor_id))
+    query = validate.paged(query, AuditEntry.id, after_id, limit)
     with db.read() as session:
         return list(session.scalars(query))
