@@ -316,6 +316,18 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     assert [(e.action, e.actor_id, e.new["format"]) for e in logged if e.action == "export"] == [
         ("export", logged[0].actor_id, "csv")
     ]
+    # Back to version 1: it is put on the controls, then made the active one again.
+    versions = labelled(page, "profile")
+    expect(versions).to_have_value(re.compile(r"^v2, active: k 1.7, t 0.05 m, 7 deg"))
+    versions.click()
+    page.get_by_role("option", name=re.compile(r"^v1: ")).click()
+    expect(slider_thumb(page, "slope (deg)")).to_have_attribute("aria-valuenow", "6")
+    expect(page.get_by_text(re.compile(r"^profile version 1 \(not the active one"))).to_be_visible(
+        timeout=SLOW_MS
+    )
+    page.get_by_role("button", name="Make this version active").click()
+    expect(versions).to_have_value(re.compile(r"^v1, active: "), timeout=SLOW_MS)
+    assert httpx.get(f"{base}/1", headers=headers).json()["is_active"]
     page.context.close()
 
 

@@ -55,6 +55,7 @@ from exogait.web.scene import HehaScene
 log = logging.getLogger("exogait.web")
 
 DEMO_PATIENT = "demo patient (75 kg, 1.75 m)"
+NO_PROFILE = "none saved yet"
 SPEEDS = ("0.25", "0.5", "1", "2")
 CURVES = (
     ("cost", "cost R", (220, 50, 50)),
@@ -128,6 +129,9 @@ class LiveSession:
         self.player.on_first_frame = self._first_frame
         self.episodes = EpisodeWorker(self._episode_started, self._episode_done, self._failed)
         self._loading_profile = False
+        self._choosing_version = False
+        self._shown_profile: Any = None
+        self._version_labels: dict[str, int] = {}
         self._build_gui()
         ctx.jobs.add_listener(self._job_queued)
         self._load_profile()
@@ -144,6 +148,8 @@ class LiveSession:
         with gui.add_folder("Patient and gait"):
             self.patient = gui.add_dropdown("Patient", tuple(names), initial_value=names[0])
             self.refresh = gui.add_button("Refresh patient list")
+            self.versions = gui.add_dropdown("profile", (NO_PROFILE,), initial_value=NO_PROFILE)
+            self.make_active = gui.add_button("Make this version active", disabled=True)
             self.profile_text = gui.add_markdown("")
             self.k = gui.add_slider("k", DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0], 0.01, 1.53)
             self.t = gui.add_slider("t (m)", DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1], 0.005, 0.13)
@@ -161,8 +167,8 @@ class LiveSession:
             )
             self.download = gui.add_button(
                 "Download gait cycle (CSV)",
-                hint="The active profile's hip and knee angles over one gait cycle at 100 Hz, "
-                "for the exoskeleton (walked by physics; the export is logged).",
+                hint="The shown profile version's hip and knee angles over one gait cycle at "
+                "100 Hz, for the exoskeleton (walked by physics; the export is logged).",
             )
         with gui.add_folder("New patient", expand_by_default=False):
             self.new_code = gui.add_text("code", "", hint="pseudonymous, e.g. P-017")
@@ -223,6 +229,8 @@ class LiveSession:
             control.on_update(lambda _e: self._control_changed())
         self.patient.on_update(lambda _e: self._patient_changed())
         self.save_settings.on_click(lambda _e: self._save_settings())
+        self.versions.on_update(lambda _e: self._version_chosen())
+        self.make_active.on_click(lambda _e: self._make_active())
         self.download.on_click(lambda _e: self._download_cycle())
         self.refresh.on_click(lambda _e: self._refresh_patients())
         self.add_patient.on_click(lambda _e: self._add_patient())
@@ -333,17 +341,29 @@ class LiveSession:
 
     # -- profiles ----------------------------------------------------------------------------
 
-    def _load_profile(self) -> None:
-        """Put the patient's active profile on the controls: the gait a clinician saved is
-        the one they find when they come back. Without one the controls stay as they are."""
+    def _load_profile(self, version: int | None = None, what: str = "loaded") -> None:
+        """Put a version of the patient's profile on the controls, the active one unless
+        ``version``: the gait a clinician saved is the one they find when they come back.
+        Without one the controls stay as they are."""
         row = self.patient_row()
         try:
-            profile = profile_store.get_active(self.ctx.db, self.user, row.id) if row else None
+            versions = profile_store.list_versions(self.ctx.db, self.user, row.id) if row else []
         except SessionsError as exc:  # e.g. the patient was deleted since the list was read
-            self.profile_text.content = f"**No profile:** {exc}"
-            return
+            versions, error = [], f"**No profile:** {exc}"
+        else:
+            error = "no saved profile" if row else ""
+        wanted = [p for p in versions if (p.version == version if version else p.is_active)]
+        profile = self._shown_profile = wanted[0] if wanted else None
+        self._version_labels = {self._version_label(p): p.version for p in reversed(versions)}
+        self._choosing_version = True
+        try:
+            self.versions.options = tuple(self._version_labels) or (NO_PROFILE,)
+            self.versions.value = self._version_label(profile) if profile else NO_PROFILE
+        finally:
+            self._choosing_version = False
+        self.make_active.disabled = profile is None or profile.is_active
         if profile is None:
-            self.profile_text.content = "no saved profile" if row else ""
+            self.profile_text.content = error
             return
         gait = profile.gait
         weights = np.array(profile.weights, dtype=float)
@@ -375,12 +395,39 @@ class LiveSession:
                     handle.value = clamped
         finally:
             self._loading_profile = False
-        self.profile_text.content = self._profile_line(profile, "loaded", notes)
+        self.profile_text.content = self._profile_line(profile, what, notes)
+
+    @staticmethod
+    def _version_label(profile: Any) -> str:
+        active = ", active" if profile.is_active else ""
+        return (
+            f"v{profile.version}{active}: k {profile.k:.3g}, t {profile.t:.3g} m, "
+            f"{profile.slope_deg:g} deg ({profile.created_at:%Y-%m-%d})"
+        )
+
+    def _version_chosen(self) -> None:
+        if self._choosing_version or self.versions.value not in self._version_labels:
+            return
+        self._load_profile(self._version_labels[self.versions.value])
+        self.rerun()
+
+    def _make_active(self) -> None:
+        row, shown = self.patient_row(), self._shown_profile
+        if row is None or shown is None:
+            return
+        try:
+            p = profile_store.activate(self.ctx.db, self.user, row.id, shown.version)
+        except SessionsError as exc:
+            self.notify("Not activated", str(exc), error=True)
+            return
+        self.notify("Profile activated", f"version {p.version} of {row.code}'s profile")
+        self._load_profile(p.version, "made active")
 
     @staticmethod
     def _profile_line(profile: Any, what: str, notes: list[str]) -> str:
+        state = "active" if profile.is_active else "not the active one"
         line = (
-            f"profile version {profile.version} (active, "
+            f"profile version {profile.version} ({state}, "
             f"{profile.created_at:%Y-%m-%d %H:%M} UTC): {what}"
         )
         if profile.stamp != science_stamp():
@@ -391,13 +438,9 @@ class LiveSession:
         return line + "".join(f"; {note}" for note in notes)
 
     def _download_cycle(self) -> None:
-        """The active profile's gait cycle as CSV, walked on the job runner (as over REST)."""
-        row = self.patient_row()
-        try:
-            profile = profile_store.get_active(self.ctx.db, self.user, row.id) if row else None
-        except SessionsError as exc:
-            self.notify("Not exported", str(exc), error=True)
-            return
+        """The shown profile version's gait cycle as CSV, walked on the job runner (as the
+        REST API walks it)."""
+        row, profile = self.patient_row(), self._shown_profile
         if row is None or profile is None:
             self.notify("Not exported", "only a saved profile is exported: save one first", True)
             return
@@ -445,7 +488,7 @@ class LiveSession:
             self.notify("Not saved", str(exc), error=True)
             return
         self.notify("Profile saved", f"version {p.version} of {row.code}'s profile, active")
-        self.profile_text.content = self._profile_line(p, "saved from these settings", [])
+        self._load_profile(p.version, "saved from these settings")
 
     def _episode_started(self, spec: EpisodeSpec, track: Track) -> None:
         if abs(spec.slope_deg - self.scene.slope_deg) > 1e-9:
@@ -665,7 +708,8 @@ class LiveSession:
             return
         self.notify("Profile saved", f"version {p.version} of the patient's profile, active")
         self.job_text.content += f" — saved as profile version {p.version}"
-        self.profile_text.content = self._profile_line(p, "saved from the learned gait", [])
+        self._load_profile(p.version, "saved from the learned gait")
+        self.rerun()  # the learned [k, t] is on the controls now
 
     # -- the cost landscape ------------------------------------------------------------------
 
