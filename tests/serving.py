@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,6 +16,14 @@ import httpx
 from exogait.server.bench import free_port
 
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
+
+
+def until(condition: Callable[[], object], seconds: float, what: str) -> None:
+    """Wait until ``condition()`` holds; fail naming ``what`` after ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
 
 
 def add_user(db_url: str, name: str, role: str) -> str:

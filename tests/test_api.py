@@ -6,13 +6,13 @@ import json
 import subprocess
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import get_args
 
 import httpx
 import pytest
-from serving import EXOGAIT, Server, add_user, free_port
+from serving import EXOGAIT, Server, add_user, free_port, until
 
 from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.learning import LearnSpec
@@ -86,14 +86,6 @@ def sse_events(
                 if kind == "end":
                     break
     return events
-
-
-def until(condition: Callable[[], object], seconds: float, what: str) -> None:
-    """Wait until ``condition()`` holds; fail naming ``what`` after ``seconds``."""
-    deadline = time.monotonic() + seconds
-    while not condition():
-        assert time.monotonic() < deadline, what
-        time.sleep(0.05)
 
 
 def wait_for(client: httpx.Client, job_id: int, statuses: set[str], timeout: float = 240) -> dict:

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+from serving import until
 
 from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.server.jobs import JobQueue
@@ -17,14 +18,6 @@ from exogait.web.playback import Player, Track
 from exogait.web.scene import Pose, _convex_hull
 
 SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
-
-
-def wait_until(condition, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError("condition not reached")
-        time.sleep(0.01)
 
 
 def test_convex_hull_of_feet_and_tips() -> None:
@@ -47,7 +40,7 @@ def test_streamed_frames_are_the_recorded_motion() -> None:
     )
     try:
         worker.request(SHORT)
-        wait_until(lambda: done)
+        until(lambda: done, 60, "the episode did not finish")
     finally:
         worker.close()
     (track,) = started
@@ -79,9 +72,9 @@ def test_a_newer_request_supersedes_the_running_episode() -> None:
     )
     try:
         worker.request(long)
-        wait_until(lambda: started)
+        until(lambda: started, 60, "the episode did not start")
         worker.request(newest)
-        wait_until(lambda: done)
+        until(lambda: done, 60, "the episode did not finish")
         time.sleep(0.2)
     finally:
         worker.close()
@@ -104,12 +97,12 @@ def test_player_plays_in_order_loops_and_pauses() -> None:
         player.set_speed(4.0)  # the 1-step episode in well under a second
         player.play(track)
         last = len(track.times) - 1
-        wait_until(lambda: last in shown, 30)
+        until(lambda: last in shown, 30, "the last frame was not shown")
         with lock:
             first_pass = list(shown)
         # In order, starting within the first player tick (4 frames at 4x speed).
         assert first_pass == sorted(first_pass) and first_pass[0] <= 4
-        wait_until(lambda: shown[-1] < last, 30)  # looped back to the start
+        until(lambda: shown[-1] < last, 30, "playback did not loop")  # looped back to the start
         player.set_paused(True)
         time.sleep(0.1)
         with lock:
@@ -117,7 +110,7 @@ def test_player_plays_in_order_loops_and_pauses() -> None:
         time.sleep(0.3)
         assert len(shown) == count  # nothing new while paused
         player.set_paused(False)
-        wait_until(lambda: len(shown) > count, 30)
+        until(lambda: len(shown) > count, 30, "playback did not resume")
         t1 = track.step_start(0)
         assert t1 == pytest.approx(track.times[0])
     finally:
@@ -132,10 +125,10 @@ def test_player_waits_for_frames_still_being_simulated() -> None:
     try:
         track.add(0.0, pose)
         player.play(track)
-        wait_until(lambda: shown == [0])
+        until(lambda: shown == [0], 60, "the first frame was not shown")
         time.sleep(0.2)  # the clock passed the newest frame: it holds, no loop, no error
         track.add(0.02, pose)
-        wait_until(lambda: shown == [0, 1])
+        until(lambda: shown == [0, 1], 60, "the new frame was not shown")
     finally:
         player.close()
 
