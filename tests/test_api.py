@@ -197,6 +197,23 @@ def test_profiles_are_versioned_and_trajectory(stack) -> None:
     assert c["root"].get(f"{API}/audit", params={"entity_id": 1}).status_code == 422
 
 
+def test_a_gait_that_falls_within_its_cycle_is_not_exported(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    # Table 2's [1.23, -0.2] on 12 degrees: a backward step, refused by physics in step 1.
+    base = f"{API}/patients/{p['id']}/profiles"
+    bad = c["alice"].post(base, json={"k": 1.23, "t": -0.2, "slope_deg": 12}).json()
+    for fmt in ("json", "csv"):
+        r = c["alice"].get(f"{API}/profiles/{bad['id']}/trajectory", params={"format": fmt})
+        assert r.status_code == 409, r.text
+        assert r.json()["detail"] == (
+            "profile version 1's gait falls within its first gait cycle (step 1: swing foot"
+            " landed behind the stance foot: no step up the slope): not exported"
+        )
+    log = c["root"].get(f"{API}/audit", params={"entity": "profile", "entity_id": bad["id"]})
+    assert "export" not in [e["action"] for e in log.json()]
+
+
 def test_episode(stack) -> None:
     _, c = stack
     p = make_patient(c["alice"])

@@ -33,7 +33,6 @@ from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.models.patient import Patient as Body
-from exogait.models.trajectory import gait_cycle_of
 from exogait.server import exports, schemas
 from exogait.server.jobs import JobQueue, QueueFull, launch, started_event
 from exogait.server.runner import UpdateEvent
@@ -437,7 +436,8 @@ def create_app(
             200: {
                 "content": {"application/json": {}, "text/csv": {}},
                 "description": "joint angles of one gait cycle (rad), as JSON or CSV",
-            }
+            },
+            409: {"description": "the profile's gait falls within its gait cycle: not exported"},
         },
     )
     async def profile_trajectory(
@@ -450,7 +450,10 @@ def create_app(
         found(profile, "profile", profile_id)
         patient = await run_in_threadpool(require_patient, st, user, profile.patient_id)
         spec = exports.profile_cycle_spec(profile, patient.body())
-        cycle = gait_cycle_of(await walk_on_runner(st, spec))
+        try:
+            cycle = exports.exportable_cycle(await walk_on_runner(st, spec), profile)
+        except exports.UnstableCycle as exc:
+            raise HTTPException(409, str(exc)) from None
         await run_in_threadpool(profile_store.record_export, st.db, user, profile_id, format)
         if format == "json":
             return JSONResponse(exports.cycle_json(cycle, profile_id))

@@ -1,5 +1,9 @@
 """A saved profile's gait cycle as the exoskeleton takes it (joint angles at 100 Hz), for the
-REST API and the live view alike; every export is recorded in the audit log."""
+REST API and the live view alike; every export is recorded in the audit log.
+
+A gait that falls within its cycle is never exported: the file would drive a real exoskeleton
+through motions that, simulated, ended in a fall (``exportable_cycle``).
+"""
 
 from __future__ import annotations
 
@@ -7,9 +11,9 @@ import csv
 import io
 from typing import Any
 
-from exogait.models.episode import EpisodeSpec
+from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.patient import Patient as Body
-from exogait.models.trajectory import JOINTS, GaitCycle, cycle_spec
+from exogait.models.trajectory import JOINTS, GaitCycle, cycle_spec, gait_cycle_of
 
 CSV_HEADER = ("t_s", *(f"{j}_rad" for j in JOINTS))
 
@@ -26,6 +30,24 @@ def profile_cycle_spec(profile: Any, body: Body) -> EpisodeSpec:
             patient=body,
         )
     )
+
+
+class UnstableCycle(ValueError):
+    """The profile's gait falls within its gait cycle: nothing to export."""
+
+
+def exportable_cycle(result: EpisodeResult, profile: Any) -> GaitCycle:
+    """The gait cycle of a walked ``profile_cycle_spec`` episode, or ``UnstableCycle`` naming
+    the step and the fall criterion when it is not two stable steps."""
+    cycle = gait_cycle_of(result)
+    if not cycle.stable:
+        failed = next((s for s in result.steps if not s.stable), None)
+        where = f" (step {failed.index + 1}: {failed.failure})" if failed is not None else ""
+        raise UnstableCycle(
+            f"profile version {profile.version}'s gait falls within its first gait cycle"
+            f"{where}: not exported"
+        )
+    return cycle
 
 
 def cycle_csv(cycle: GaitCycle) -> str:

@@ -36,7 +36,6 @@ from exogait.models.pi2 import (
     DEFAULT_KT_SIGMA,
     DEFAULT_LAMBDA,
 )
-from exogait.models.trajectory import gait_cycle_of
 from exogait.server import exports
 from exogait.server.jobs import JobQueue, QueueFull, launch
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
@@ -449,16 +448,14 @@ class LiveSession:
         def work() -> None:
             try:
                 spec = exports.profile_cycle_spec(profile, row.body())
-                cycle = gait_cycle_of(self.ctx.jobs.walk([spec])[0])
-                if not cycle.stable:
-                    self.notify("Not exported", f"profile version {profile.version}'s gait "
-                                "falls within its first cycle", error=True)  # fmt: skip
-                    return
+                cycle = exports.exportable_cycle(self.ctx.jobs.walk([spec])[0], profile)
                 profile_store.record_export(self.ctx.db, self.user, profile.id, "csv")
                 name = f"{row.code}_profile_v{profile.version}_gait_cycle.csv"
                 self.client.send_file_download(
                     name, exports.cycle_csv(cycle).encode(), save_immediately=True
                 )
+            except exports.UnstableCycle as exc:
+                self.notify("Not exported", str(exc), error=True)
             except Exception as exc:
                 log.exception("gait cycle export failed")
                 self.notify("Not exported", str(exc), error=True)
