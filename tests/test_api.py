@@ -450,6 +450,7 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
         first = job_store.create_job(db, user, spec)
         queue.submit(first.id, spec)
         until(lambda: job_store.load_job(db, first.id).status == "running", 60, "it never ran")
+        events = queue.subscribe(first.id)
         job_store.set_status(db, first.id, "cancelled")
         second = job_store.create_job(db, user, LearnSpec(n_steps=1, n_rollouts=2, n_updates=1))
         queue.submit(second.id, LearnSpec(n_steps=1, n_rollouts=2, n_updates=1))
@@ -459,6 +460,13 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
             "the runner stopped taking jobs",
         )
         assert job_store.load_job(db, first.id).status == "cancelled"
+        # Its stream ends with what the database holds, not with the end it refused.
+        got = []
+        while (event := events.get(timeout=1)) is not None:
+            got.append(event)
+        end = got[-1]
+        assert (end["type"], end["status"]) == ("end", "cancelled"), got
+        assert end["error"].startswith("this server's end of the job (failed) was refused: ")
     finally:
         queue.close()
 

@@ -140,6 +140,8 @@ class _NoStore:
 
     def finished(self, job_id: int, status: str, result, error) -> None: ...
 
+    def status(self, job_id: int) -> str: ...
+
 
 def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
     jobs = JobQueue(_NoStore(), workers=1)

@@ -86,6 +86,9 @@ class DatabaseJobStore:
     ) -> None:
         job_store.set_status(self.db, job_id, status, result=result, error=error)
 
+    def status(self, job_id: int) -> str:
+        return job_store.load_job(self.db, job_id).status
+
 
 class State:
     """What the app holds while it runs: the database, the job runner and the live view

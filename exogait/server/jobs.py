@@ -30,7 +30,7 @@ from exogait.models.learning import LearnSpec
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
-from exogait.sessions.errors import DATABASE_UNAVAILABLE
+from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict
 from exogait.sessions.jobs import SERVER_STOPPED
 from exogait.sessions.tables import Job, User
 
@@ -96,6 +96,10 @@ class JobStore(Protocol):
     def finished(
         self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
     ) -> None: ...
+
+    def status(self, job_id: int) -> str:
+        """The job's status as stored (read when the store refused the queue's end)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -398,7 +402,17 @@ class JobQueue:
                 log.exception("the runner could not record the end of job %s", entry.job_id)
 
     def _end(self, entry: _Entry, end: _End) -> None:
-        """Record the job's end, or keep it for when the database is back; then stream it."""
+        """Record the job's end, or keep it for when the database is back; then stream it.
+
+        An end the store refuses (someone else ended the job meanwhile) is not the job's end:
+        the stream then says the status stored and why this one was refused, and the
+        ``Conflict`` is re-raised for the log.
+        """
+        event: dict[str, Any] = {"type": "end", "status": end.status}
+        if end.result is not None:
+            event["result"] = end.result
+        if end.error is not None:
+            event["error"] = end.error
         try:
             self._record(entry.job_id, end)
         except DATABASE_UNAVAILABLE:
@@ -407,12 +421,15 @@ class JobQueue:
                 entry.job_id,
                 end.status,
             )
+        except Conflict as refused:
+            with contextlib.suppress(Exception):  # the refusal is what matters
+                event = {
+                    "type": "end",
+                    "status": self.store.status(entry.job_id),
+                    "error": f"this server's end of the job ({end.status}) was refused: {refused}",
+                }
+            raise
         finally:
-            event: dict[str, Any] = {"type": "end", "status": end.status}
-            if end.result is not None:
-                event["result"] = end.result
-            if end.error is not None:
-                event["error"] = end.error
             self._publish(entry, event)
 
     def _interrupted(self, entry: _Entry) -> None:
