@@ -50,15 +50,8 @@ def create_episode(
 
 
 def get_episode(db: Database, actor: User, episode_id: int) -> Episode | None:
-    validate.actor(actor)
-    validate.identifier("episode_id", episode_id)
-    with db.read() as session:
-        episode = session.get(Episode, episode_id)
-        if episode is None or not patients.record_visible(
-            session, actor, episode.owner_id, episode.patient_id
-        ):
-            return None
-    return episode
+    """The episode if the actor may see it (``patients.record_visible``), else None."""
+    return patients.get_record(db, actor, Episode, "episode_id", episode_id)
 
 
 def list_episodes(

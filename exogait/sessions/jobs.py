@@ -91,13 +91,7 @@ def create_job(
 
 def get_job(db: Database, actor: User, job_id: int) -> Job | None:
     """The job if the actor may see it (``patients.record_visible``), else None."""
-    validate.actor(actor)
-    validate.identifier("job_id", job_id)
-    with db.read() as session:
-        job = session.get(Job, job_id)
-        if job is None or not patients.record_visible(session, actor, job.owner_id, job.patient_id):
-            return None
-    return job
+    return patients.get_record(db, actor, Job, "job_id", job_id)
 
 
 def load_job(db: Database, job_id: int) -> Job:

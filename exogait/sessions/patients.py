@@ -75,6 +75,18 @@ def record_visible(session: Session, actor: User, owner_id: int, patient_id: int
     return patient_id is not None and visible(actor, session.get(Patient, patient_id))
 
 
+def get_record(db: Database, actor: User, table: Any, name: str, record_id: int) -> Any | None:
+    """The row ``record_id`` of ``table`` (``Job``, ``Episode``) if ``actor`` may see it
+    (``record_visible``), else None; ``name`` is the id's argument name for its check."""
+    validate.actor(actor)
+    validate.identifier(name, record_id)
+    with db.read() as session:
+        row = session.get(table, record_id)
+        if row is None or not record_visible(session, actor, row.owner_id, row.patient_id):
+            return None
+    return row
+
+
 def records_visible(actor: User, table: Any) -> ColumnElement[bool]:
     """``record_visible`` as a condition on the rows of ``table`` (``Job``, ``Episode``)."""
     if actor.is_admin:
