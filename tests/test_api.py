@@ -413,6 +413,8 @@ def test_sigterm_interrupts_jobs_and_ends_event_streams(stack) -> None:
     for job_id in (running, queued):
         job = c["alice"].get(f"{API}/jobs/{job_id}").json()
         assert job["status"] == "interrupted" and "server stopped" in job["error"]
+        *_, (kind, end) = sse_events(c["alice"], job_id)  # replayed from the database
+        assert (kind, end["status"], end["error"]) == ("end", "interrupted", job["error"])
     job = c["alice"].get(f"{API}/jobs/{running}").json()
     assert 1 <= len(job["history"]) < 40
     assert c["alice"].post(f"{API}/jobs/{queued}/cancel").json()["status"] == "cancelled"

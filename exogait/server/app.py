@@ -696,7 +696,10 @@ def create_app(
                     last = i == len(job.history) - 1
                     event = replayed_event(record, spec, last and job.status == "succeeded")
                     yield sse("update", event)
-                yield sse("end", {"type": "end", "status": job.status, "result": job.result})
+                end = {"type": "end", "status": job.status, "result": job.result}
+                if job.error is not None:  # as the live stream's end says it
+                    end["error"] = job.error
+                yield sse("end", end)
                 return
             while True:
                 # Waits on the event loop, not in a worker thread: a thread per open stream
