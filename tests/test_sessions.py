@@ -736,9 +736,24 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     assert episodes.get_episode(db, bob, episode.id) is None
     # and she may keep the job's result as a profile of her patient
     jobs.set_status(db, job.id, "running")
-    jobs.set_status(db, job.id, "succeeded", result={"theta": [1.5, 0.1]})
+    walked = {"m": 6, "fall": None}  # LearnSpec's 6 steps
+    jobs.set_status(db, job.id, "succeeded", result={"theta": [1.5, 0.1], "evaluation": walked})
     saved = profiles.save_job(db, alice, job.id)
     assert saved.job_id == job.id and saved.patient_id == patient.id
+    # but not a learned gait that fell: it would be her patient's active profile
+    fell = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
+    jobs.set_status(db, fell.id, "running")
+    evaluation = {"m": 0, "fall": "swing foot landed behind the stance foot"}
+    jobs.set_status(
+        db, fell.id, "succeeded", result={"theta": [1.23, -0.2], "evaluation": evaluation}
+    )
+    with pytest.raises(
+        Conflict,
+        match=rf"job {fell.id}'s learned gait \[1.23, -0.2\] walked 0 "
+        r"of 6 steps \(swing foot landed behind the stance foot\): a gait that",
+    ):
+        profiles.save_job(db, alice, fell.id)
+    assert profiles.get_active(db, alice, patient.id).id == saved.id
 
 
 # --- durability ---------------------------------------------------------------------------------

@@ -262,8 +262,9 @@ def activate(db: Database, actor: User, patient_id: int, version: int) -> Profil
 def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -> Profile:
     """The next profile version from a finished learning job: its final [k, t], slope, weights.
 
-    ``NotFound`` if the actor may not see the job; ``Conflict`` unless it succeeded and was
-    run for a patient.
+    ``NotFound`` if the actor may not see the job; ``Conflict`` unless it succeeded, was run
+    for a patient, and its learned gait walked all its steps (a gait that fell is never made
+    a patient's profile: it would become the active one, and exportable).
     """
     job = jobs.get_job(db, actor, job_id)
     if job is None:
@@ -272,6 +273,13 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
         raise Conflict(f"job {job_id} is {job.status}; only a finished job of a patient saves")
     spec = LearnSpec.from_dict(job.spec)
     k, t = job.result["theta"]
+    evaluation = job.result.get("evaluation") or {}
+    if evaluation.get("m", 0) < spec.n_steps:
+        why = f" ({evaluation['fall']})" if evaluation.get("fall") else ""
+        raise Conflict(
+            f"job {job_id}'s learned gait [{k:.4g}, {t:.4g}] walked {evaluation.get('m', 0)} "
+            f"of {spec.n_steps} steps{why}: a gait that falls is not saved as a profile"
+        )
     return create_version(
         db,
         actor,
