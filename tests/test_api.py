@@ -227,6 +227,7 @@ def test_episode(stack) -> None:
     r = c["alice"].post(f"{API}/episodes", json={"k": 1.4, "t": 0.1, "n_steps": 2})
     here = run_episode(EpisodeSpec(k=1.4, t=0.1, n_steps=2, record=False))
     assert r.json()["cost"] == here.cost and r.json()["m"] == here.m == 2
+    assert r.json()["stamp"] == science_stamp()
     # Stored: listed newest first, read back whole, another clinician's not found.
     listed = c["alice"].get(f"{API}/episodes").json()
     assert [e["id"] for e in listed] == [r.json()["id"], r.json()["id"] - 1]
@@ -749,6 +750,12 @@ BAD_REQUESTS = [
     ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "n_updates": 0}, "n_updates"),
     ("post", "/jobs", {"patient_id": 1, "k0": 9, "t0": 0.1}, "k0"),
     ("get", "/profiles/1/trajectory?format=xml", None, "format"),
+    # ids in a body are bounded as in a path (PostgreSQL's integer): a 422, not a 500
+    ("post", "/episodes", {"patient_id": 2**31}, "patient_id"),
+    ("post", "/episodes", {"patient_id": 10**20}, "patient_id"),
+    ("post", "/jobs", {"patient_id": 2**31, "k0": 2, "t0": 0.1}, "patient_id"),
+    # k and t with a fixed step would be ignored: refused, as by the CLI
+    ("post", "/episodes", {"fixed_step_m": 0.1, "t": 0.1}, "t"),
     ("get", "/patients/abc", None, "patient_id"),
     ("get", "/patients/100000000000000000000", None, "patient_id"),
     ("get", "/jobs/0", None, "job_id"),

@@ -202,8 +202,9 @@ def current_user(
 
 UserDep = Annotated[User, Depends(current_user)]
 JobModel = TypeVar("JobModel", bound=schemas.JobOut)
-MAX_ID = 2**31 - 1
-"""Ids in paths and queries are bounded, so a huge number is a 422, not a database overflow."""
+# Ids in paths, queries and bodies are bounded, so a huge number is a 422, not a database
+# overflow.
+MAX_ID = schemas.MAX_ID
 Id = Annotated[int, Path(ge=1, le=MAX_ID, description="a database id")]
 Version = Annotated[int, Path(ge=1, le=MAX_ID, description="a profile version: 1, 2, ...")]
 PatientFilter = Annotated[int | None, Query(ge=1, le=MAX_ID, description="only this patient's")]
@@ -468,6 +469,14 @@ def create_app(
     async def post_episode(
         body: schemas.EpisodeRequest, st: StateDep, user: UserDep
     ) -> dict[str, Any]:
+        if body.fixed_step_m is not None:
+            given = [name for name in ("k", "t") if name in body.model_fields_set]
+            if given:  # as the CLI: an option that would be ignored is an error
+                raise RequestValidationError([{
+                    "loc": ("body", given[0]),
+                    "msg": f"{given[0]}: a fixed-step episode has no k or t; give one or the other",
+                    "type": "value_error",
+                }])  # fmt: skip
         patient = Body()
         if body.patient_id is not None:
             patient = (await run_in_threadpool(require_patient, st, user, body.patient_id)).body()
@@ -487,7 +496,7 @@ def create_app(
         row = await run_in_threadpool(
             episode_store.create_episode, st.db, user, spec, metrics, patient_id=body.patient_id
         )
-        return {"id": row.id, **metrics}
+        return {"id": row.id, "stamp": row.stamp, **metrics}
 
     @api.get("/audit")
     async def read_audit_log(

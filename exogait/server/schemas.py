@@ -27,6 +27,10 @@ from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.sessions.audit import ACTIONS as AUDIT_ACTIONS
 
+MAX_ID = 2**31 - 1
+"""The largest database id (PostgreSQL's integer; SQLite's is larger): a larger one is a 422."""
+DatabaseId = Annotated[int, Field(ge=1, le=MAX_ID, description="a database id")]
+
 
 class Strict(BaseModel):
     # strict: a JSON number is not a string and a boolean is not a count ("n_steps": true
@@ -154,7 +158,9 @@ class ProfileOut(BaseModel):
 
 
 class EpisodeRequest(Strict):
-    patient_id: int | None = Field(default=None, description="omit for a 75 kg / 1.75 m adult")
+    patient_id: Annotated[
+        DatabaseId | None, Field(description="omit for a 75 kg / 1.75 m adult")
+    ] = None
     k: K = 1.53
     t: T = 0.13
     slope_deg: Slope = 12.0
@@ -165,7 +171,7 @@ class EpisodeRequest(Strict):
 
 
 class JobCreate(Strict):
-    patient_id: int
+    patient_id: DatabaseId
     k0: K
     t0: T
     slope_deg: Slope = 12.0
