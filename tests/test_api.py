@@ -307,7 +307,11 @@ def test_kill_9_mid_job_then_resume(stack) -> None:
     assert c["alice"].get(f"{API}/patients/{p['id']}").json()["code"] == "P001"
     assert c["alice"].get(f"{API}/patients/{p['id']}/profiles/1").json() == prof
     assert c["alice"].post(f"{API}/jobs/{job_id}/resume").status_code == 202
+    # Its stream has every update, those before the kill too, each once and in order.
+    events = sse_events(c["alice"], job_id)
     job = wait_for(c["alice"], job_id, {"succeeded"})
+    assert [e["index"] for k, e in events if k == "update"] == list(range(len(job["history"])))
+    assert [k for k, _ in events].count("started") == 1 and events[-1][0] == "end"
     # the resumed history equals an uninterrupted run of the same spec
     learn = LearnSpec(
         **{k: v for k, v in SMALL_JOB.items()},

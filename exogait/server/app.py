@@ -31,11 +31,10 @@ from starlette.concurrency import run_in_threadpool
 from exogait import __version__
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
-from exogait.models.learning import LearnSpec, UpdateRecord
+from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient as Body
 from exogait.server import exports, schemas
-from exogait.server.jobs import JobQueue, QueueFull, launch, started_event
-from exogait.server.runner import UpdateEvent
+from exogait.server.jobs import JobQueue, QueueFull, launch, replayed_event, started_event
 from exogait.sessions import (
     Conflict,
     Database,
@@ -149,13 +148,6 @@ class State:
 
 
 bearer = HTTPBearer(auto_error=False)
-
-
-def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[str, Any]:
-    """A stored update as the same ``update`` event a live job streams (no timings)."""
-    update = UpdateRecord.from_dict(record)
-    event = UpdateEvent.of(update, spec, elapsed_s=None, eta_s=None, done=done, stop_reason=None)
-    return {"type": "update", **event.to_dict()}
 
 
 async def walk_on_runner(st: State, spec: EpisodeSpec) -> EpisodeResult:
@@ -680,7 +672,8 @@ def create_app(
         last_event_id: Annotated[int | None, Header(ge=-1)] = None,
     ) -> StreamingResponse:
         """Server-Sent Events: ``started`` when the job starts running, the updates so far
-        and each new one, then an ``end`` event.
+        and each new one, then an ``end`` event. A resumed job's stream gives the updates of
+        its earlier runs first, then ``started`` when it runs again.
 
         Each update's SSE id is its index: a client that reconnects with ``Last-Event-ID``
         (browsers' EventSource do) gets only the updates after that one."""

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 from exogait.models.episode import EpisodeResult, EpisodeSpec
-from exogait.models.learning import LearnSpec
+from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
@@ -55,6 +55,13 @@ CancelOutcome = Literal["cancelled", "requested"]
 def started_event(spec: LearnSpec) -> dict[str, Any]:
     """The event of a job leaving the queue to run (streamed live, and in replays)."""
     return {"type": "started", "n_updates": spec.n_updates}
+
+
+def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[str, Any]:
+    """A stored update as the same ``update`` event a live job streams (no timings)."""
+    update = UpdateRecord.from_dict(record)
+    event = UpdateEvent.of(update, spec, elapsed_s=None, eta_s=None, done=done, stop_reason=None)
+    return {"type": "update", **event.to_dict()}
 
 
 def _failure(exc: Exception) -> str:
@@ -179,6 +186,10 @@ class JobQueue:
             if self._waiting() >= self.maxsize:
                 raise QueueFull()
             entry = _Entry(job_id, spec, checkpoint)
+            # A resumed job's stream starts with the updates of its earlier runs, as a
+            # running job's does with those so far.
+            history = checkpoint["history"] if checkpoint else []
+            entry.events = [replayed_event(u, spec, done=False) for u in history]
             self._entries[job_id] = entry
             self._pending.put(entry)
             listeners = list(self._listeners)

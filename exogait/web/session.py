@@ -660,7 +660,13 @@ class LiveSession:
             self.play_best.disabled = False
             self._redraw_landscape()
         elif event["type"] == "started":
-            self.job_text.content = f"job {job_id}: running, waiting for its first update"
+            with self._lock:
+                done = sum(e["type"] == "update" for e in self.job_events)
+            self.job_text.content = (
+                f"job {job_id}: running again after its {done} earlier updates"
+                if done  # a resumed job: its earlier updates came first
+                else f"job {job_id}: running, waiting for its first update"
+            )
         elif event["type"] == "end":
             status = event["status"]
             self.cancel.disabled = True
