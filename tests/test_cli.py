@@ -4,12 +4,14 @@ import json
 import math
 import os
 import re
+import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from exogait.server.bench import free_port
 from exogait.stamp import science_stamp
 
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
@@ -306,7 +308,9 @@ def test_learn_checks_out_before_the_job(tmp_path: Path) -> None:
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
 def test_reproduce_checks_every_output_before_any_work(tmp_path: Path) -> None:
     (tmp_path / "report.md").mkdir()  # the report, written last, could not be
-    for out_dir, named in (("/proc", "/proc"), (str(tmp_path), "report.md")):
+    missing = tmp_path / "no" / "such"  # a mistyped path: nothing is made
+    cases = (("/proc", "/proc"), (str(tmp_path), "report.md"), (str(missing), str(missing.parent)))
+    for out_dir, named in cases:
         out = run("reproduce", "--quick", "--workers", "1", "--out", out_dir)
         assert out.returncode == 2, out.stderr
         assert out.stderr.startswith("error: --out: "), out.stderr
@@ -398,6 +402,36 @@ def test_a_mistyped_database_path_is_an_error_not_a_new_database(tmp_path: Path)
     out = run("users", "list", env={"HOME": str(tmp_path), "EXOGAIT_DATABASE_URL": ""})
     assert out.returncode == 0, out.stderr
     assert (tmp_path / ".local/share/exogait/exogait.sqlite3").is_file()
+
+
+def test_a_file_that_is_no_database_is_a_one_line_error(tmp_path: Path) -> None:
+    notes = tmp_path / "notes.txt"
+    notes.write_text("not a database")
+    for args in (["users", "list"], ["serve", "--port", str(free_port()), "--no-live"]):
+        out = run(*args, "--db", str(notes))
+        assert out.returncode == 2, out.stderr
+        assert out.stderr == "error: --db: cannot open the database: file is not a database\n"
+
+
+def test_serve_refuses_options_it_could_not_honour(tmp_path: Path) -> None:
+    """Each is a one-line error naming the option, before the database is touched: never a
+    traceback, never an option quietly ignored or replaced."""
+    db, port = str(tmp_path / "x.sqlite3"), free_port()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        busy = taken.getsockname()[1]
+        for args, message in (
+            (["--live-port", str(port)], f"--live-port: {port} is --port already"),
+            (["--live-port", str(busy)], f"--live-port: cannot listen on 127.0.0.1:{busy}"),
+            (["--no-live", "--live-port", str(free_port())], "--live-port: there is no live"),
+            (["--workers", "99"], "--workers must be in [1, "),
+        ):
+            out = run("serve", "--port", str(port), "--db", db, *args)
+            assert out.returncode == 2, (args, out.stderr)
+            assert out.stderr.startswith(f"error: {message}"), (args, out.stderr)
+            assert len(out.stderr.splitlines()) == 1
+    assert not Path(db).exists()
 
 
 def test_bench_episode_prints_its_figures_and_the_physics_ceiling() -> None:

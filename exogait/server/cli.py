@@ -578,7 +578,7 @@ DbOption = Annotated[
 def on_database(db: str | None, action: Callable[[], T]) -> T:
     """``action()`` on the database ``db`` names; a bad URL, an unreachable server or a
     refusal of the storage layer is a one-line error."""
-    from sqlalchemy.exc import OperationalError
+    from sqlalchemy.exc import DatabaseError
 
     from exogait.sessions import SessionsError
 
@@ -589,7 +589,7 @@ def on_database(db: str | None, action: Callable[[], T]) -> T:
         return action()
     except SessionsError as exc:
         fail(f"{where}{exc}")
-    except OperationalError as exc:
+    except DatabaseError as exc:  # unreachable, refused, or a file that is no database
         fail(f"{where}cannot open the database: {str(exc.orig).strip().splitlines()[0]}")
     raise AssertionError("unreachable")  # fail() raised
 
@@ -716,13 +716,13 @@ def serve(
         int, typer.Option("--queue-size", help="Learning jobs that may wait; more answer 429.")
     ] = 8,
     live_port: Annotated[
-        int,
+        int | None,
         typer.Option(
             "--live-port",
-            help="Loopback port of the live view's viser server (0: any free port). "
+            help="Loopback port of the live view's viser server (default: any free port). "
             "Browsers reach the live view through /live/ on --port.",
         ),
-    ] = 0,
+    ] = None,
     no_live: Annotated[
         bool, typer.Option("--no-live", help="Serve the REST API without the live view.")
     ] = False,
@@ -741,12 +741,16 @@ def serve(
 
     if not 0 < port < 65536:
         fail(f"--port must be in 1-65535, got {port}")
-    if workers is not None and workers < 1:
-        fail(f"--workers must be >= 1, got {workers}")
+    check_workers(workers)
     if queue_size < 1:
         fail(f"--queue-size must be >= 1, got {queue_size}")
-    if not 0 <= live_port < 65536:
-        fail(f"--live-port must be in 0-65535, got {live_port}")
+    if live_port is not None:
+        if no_live:
+            fail("--live-port: there is no live view with --no-live; give one or the other")
+        if not 0 <= live_port < 65536:
+            fail(f"--live-port must be in 0-65535, got {live_port}")
+        if live_port == port:
+            fail(f"--live-port: {live_port} is --port already; the live view needs its own")
     # Whatever can fail does so before the database is touched (a taken port), or before any
     # job is (another server on this database), with its reason.
     try:
@@ -759,8 +763,20 @@ def serve(
             exc.errno or 0, "--host/--port"
         )
         fail(f"{option}: cannot listen on {host}:{port}: {exc.strerror}")
+    if live_port:  # viser would quietly take the next free port instead
+        try:
+            for sock in serving.listening_sockets("127.0.0.1", live_port):
+                sock.close()
+        except OSError as exc:
+            for sock in sockets:
+                sock.close()
+            fail(f"--live-port: cannot listen on 127.0.0.1:{live_port}: {exc.strerror}")
     lease = on_database(db, lambda: ServerLease(db))
-    database = open_db(db)
+    try:
+        database = open_db(db)
+    except BaseException:  # (fail() raises): a database that cannot be opened keeps no lock
+        lease.release()
+        raise
     url = database.url
     database.close()
     shown = f"[{host}]" if ":" in host else host
@@ -775,7 +791,7 @@ def serve(
         url,
         workers=workers,
         queue_size=queue_size,
-        live_port=None if no_live else live_port,
+        live_port=None if no_live else (live_port or 0),
         lease=lease,
     )
     serving.run(app, sockets)

@@ -368,8 +368,10 @@ def reproduce(
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     if out_dir.exists() and not out_dir.is_dir():
         raise ValueError(f"out_dir {out_dir} is a file, not a directory")
+    if not out_dir.parent.is_dir():  # a mistyped path, not a tree to make
+        raise ValueError(f"out_dir {out_dir} cannot be created: no directory {out_dir.parent}")
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        out_dir.mkdir(exist_ok=True)
     except OSError as exc:
         raise ValueError(f"out_dir {out_dir} cannot be created: {exc.strerror or exc}") from None
     for name in (*CSV_FILES.values(), *PNG_FILES.values(), REPORT_FILE):

@@ -10,6 +10,7 @@ the proxy) is shown a sign-in notice and nothing of any patient.
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import logging
 import secrets
@@ -47,6 +48,9 @@ class LiveView:
         # unauthenticated side of the proxy), so the banner is swallowed.
         with contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        if port and self.server.get_port() != port:  # viser took the next free port instead
+            self.server.stop()
+            raise OSError(errno.EADDRINUSE, f"the live view's port {port} is taken")
         self.server.gui.configure_theme(show_share_button=False)
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
