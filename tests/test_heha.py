@@ -71,3 +71,12 @@ def test_xml_round_trips_into_mujoco() -> None:
 def test_bad_patient_or_terrain(make, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_bounds_are_exact_and_messages_do_not_round_a_value_into_range() -> None:
+    # 0.35 x 1.4 m is 0.48999999999999994 in floating point; the limit reads 0.49 and is 0.49
+    assert Patient(height_m=1.4, thigh_length_m=0.49).thigh_m == 0.49
+    with pytest.raises(ValueError, match=r"^slope_deg must be in \[0, 20\], got 20.0000001$"):
+        Terrain(slope_deg=20.0000001)
+    with pytest.raises(ValueError, match=r"^thigh_length_m must be in \[0.21, 0.49\], got 0.4901$"):
+        Patient(height_m=1.4, thigh_length_m=0.4901)

@@ -39,11 +39,18 @@ def non_negative(name: str, value: float) -> float:
     return x
 
 
+def shown(x: float) -> str:
+    """``x`` in 6 significant digits, or in full where those would hide how it differs (a
+    value just past a bound must not read as the bound itself)."""
+    short = f"{x:.6g}"
+    return short if float(short) == x else repr(float(x))
+
+
 def in_range(name: str, value: float, low: float, high: float) -> float:
     """A finite number in the closed interval [low, high]."""
     x = finite(name, value)
     if not low <= x <= high:
-        raise ValueError(f"{name} must be in [{low:.6g}, {high:.6g}], got {x:.6g}")
+        raise ValueError(f"{name} must be in [{shown(low)}, {shown(high)}], got {shown(x)}")
     return x
 
 

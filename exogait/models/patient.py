@@ -55,7 +55,9 @@ class Patient:
         for name in ("thigh_length_m", "shank_length_m"):
             value = getattr(self, name)
             if value is not None:
-                in_range(name, value, 0.15 * self.height_m, 0.35 * self.height_m)
+                # (to the micrometre: 0.35 x 1.4 m is 0.48999999999999994 in floating point)
+                low, high = round(0.15 * self.height_m, 6), round(0.35 * self.height_m, 6)
+                in_range(name, value, low, high)
         in_range("arm_push_fraction", self.arm_push_fraction, 0.1, 1.5)
 
     @property
