@@ -652,11 +652,14 @@ def create_app(
             raise HTTPException(409, f"job {job_id} is {job.status}; nothing to resume")
         if st.jobs.queued() >= st.jobs.maxsize:
             raise full_queue()
+        before, error = job.status, job.error
         job = await run_in_threadpool(job_store.set_status, st.db, job_id, "queued")
         try:
             st.jobs.submit(job_id, LearnSpec.from_dict(job.spec), checkpoint=job.checkpoint)
-        except QueueFull:
-            await run_in_threadpool(job_store.set_status, st.db, job_id, "cancelled")
+        except QueueFull:  # filled since the check above: the job stays as it was
+            await run_in_threadpool(
+                lambda: job_store.set_status(st.db, job_id, before, error=error)
+            )
             raise full_queue() from None
         return job_out(job)
 
