@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import threading
 import time
@@ -426,6 +427,22 @@ def test_sigterm_interrupts_jobs_and_ends_event_streams(stack) -> None:
     assert c["alice"].post(f"{API}/jobs/{running}/resume").status_code == 202
     wait_for(c["alice"], running, {"running"})
     assert c["alice"].post(f"{API}/jobs/{running}/cancel").status_code == 202
+
+
+def test_a_servers_one_worker_is_a_process_of_its_own(db: Database) -> None:
+    """With --workers 1 too, episodes never run in the server's own threads (they would hold
+    its GIL, and no time limit could stop them)."""
+    before = set(children_of(os.getpid()))
+    queue = JobQueue(DatabaseJobStore(db), workers=1)
+    try:
+        [result] = queue.walk([EpisodeSpec(n_steps=1, record=False)])
+        assert result.m == 1
+        new = set(children_of(os.getpid())) - before
+        commands = [Path(f"/proc/{pid}/cmdline").read_bytes() for pid in new]
+        assert [c for c in commands if b"spawn_main" in c], commands  # the worker, beside
+        # multiprocessing's resource tracker
+    finally:
+        queue.close()
 
 
 def test_workers_exit_when_the_server_is_killed(stack) -> None:

@@ -154,7 +154,7 @@ class JobQueue:
     ) -> None:
         self.store = store
         self.maxsize = maxsize
-        self._pool = EpisodePool(workers)
+        self._pool = EpisodePool(workers, processes=True)
         self._pending: queue.Queue[_Entry | None] = queue.Queue()
         self._entries: dict[int, _Entry] = {}
         self._lock = threading.Lock()

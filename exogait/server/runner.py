@@ -56,13 +56,16 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 
 class EpisodePool:
-    """Walks episodes on ``workers`` processes; ``workers == 1`` walks them in this process."""
+    """Walks episodes on ``workers`` processes; one worker walks them in this process unless
+    ``processes`` (a server's pool: an episode must not hold its threads, and a worker that
+    dies must not take the server with it)."""
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, *, processes: bool = False) -> None:
         workers = default_workers() if workers is None else workers
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         self.workers = workers
+        self.in_process = workers == 1 and not processes
         self._executor: ProcessPoolExecutor | None = None
         self._lock = threading.Lock()
 
@@ -72,7 +75,7 @@ class EpisodePool:
         If a worker process dies (killed, out of memory), this batch fails with
         ``BrokenProcessPool`` and the pool starts fresh workers for the next one.
         """
-        if self.workers == 1:
+        if self.in_process:
             return [run_episode(s) for s in specs]
         # Two threads may walk at once (a learning job and a cost landscape): the executor
         # takes both batches; only starting and replacing it needs the lock.
