@@ -23,6 +23,8 @@ from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from serving import Server, add_user, free_port
 
 from exogait.sessions import Database, audit
+from exogait.sessions import profiles as profile_store
+from exogait.sessions import users as user_store
 from exogait.web.bench import (
     CHROMIUM,
     CHROMIUM_ARGS,
@@ -270,13 +272,21 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     first = open_page(browser, url, token)
     first.get_by_text("New patient").click()
     text_box(first, "code").fill("C001")
+    for typed, message in (("500", "mass (kg) must be in [35, 150], got 500"),
+                           ("", "mass (kg): give a number"),
+                           ("abc", "mass (kg): 'abc' is not a number")):  # fmt: skip
+        set_number(first, "mass (kg)", typed)  # never clamped or kept from before: refused
+        first.get_by_role("button", name="Add patient").click()
+        expect(first.get_by_text(message)).to_be_visible(timeout=SLOW_MS)
     set_number(first, "mass (kg)", "80")
     first.get_by_role("button", name="Add patient").click()
     expect(labelled(first, "Patient")).to_have_value(re.compile(r"^C001 \(#\d+, 80 kg, 1.75 m\)"))
     expect(first.get_by_text("no saved profile")).to_be_visible(timeout=SLOW_MS)
     text_box(first, "code").fill("C001")
     first.get_by_role("button", name="Add patient").click()  # the code is taken now: refused
-    expect(first.get_by_text("Patient not added")).to_be_visible(timeout=SLOW_MS)
+    expect(first.get_by_text("patient code 'C001' is already used", exact=False)).to_be_visible(
+        timeout=SLOW_MS
+    )
     first.context.close()
     (patient,) = httpx.get(f"{url}{API}/patients", headers=headers).json()
     assert (patient["code"], patient["mass_kg"], patient["height_m"]) == ("C001", 80, 1.75)
@@ -328,6 +338,16 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     page.get_by_role("button", name="Make this version active").click()
     expect(versions).to_have_value(re.compile(r"^v1, active: "), timeout=SLOW_MS)
     assert httpx.get(f"{base}/1", headers=headers).json()["is_active"]
+    # Her token revoked (`exogait users revoke carol`): the open tab can change nothing more.
+    with Database(live["db_url"]) as db:
+        user_store.revoke_token(db, "carol")
+    page.get_by_role("button", name="Save settings as profile").click()
+    expect(page.get_by_text("your API token was revoked or replaced")).to_be_visible(
+        timeout=SLOW_MS
+    )
+    with Database(live["db_url"]) as db:
+        admin, _ = user_store.create_user(db, "auditor", "admin")
+        assert len(profile_store.list_versions(db, admin, patient["id"])) == 2  # none added
     page.context.close()
 
 
@@ -335,9 +355,18 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
 
 
 def set_number(page: Page, label: str, value: str) -> None:
-    box = labelled(page, label)
+    """Type ``value`` in the number box labelled ``label`` (a text box: see session.py)."""
+    box = text_box(page, label)
     box.fill(value)
     box.press("Enter")
+
+
+def drawn_curves(page: Page) -> list[dict]:
+    """Each uPlot chart's points and x range, from viser's own end-to-end test hook."""
+    return page.evaluate(
+        """() => Object.values(window.__viserTestpoints?.uplots ?? {}).map(({chart}) => ({
+             n: chart.data[0].length, xmin: chart.scales.x.min, xmax: chart.scales.x.max }))"""
+    )
 
 
 def test_learning_from_the_page_shows_progress_and_curves_and_saves(
@@ -383,6 +412,11 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     assert job["status"] == "succeeded" and job["patient_id"] == live["patients"]["alice"]
     assert job["spec"]["n_rollouts"] == 2 and job["spec"]["n_steps"] == 6
     assert job["spec"]["n_updates"] == 3
+    # The curves are drawn: every update's point, on an x axis from 0 to the last update.
+    last = len(job["history"]) - 1
+    curves = drawn_curves(page)
+    assert len(curves) == 4 and all(c["n"] == last + 1 for c in curves), curves
+    assert all(c["xmin"] == 0 and c["xmax"] == last for c in curves), curves
 
     best = min(job["history"], key=lambda r: r["evaluation"]["cost"])["theta"]
     # The job line names the learned gait: the job's result, its best evaluated [k, t].
@@ -394,6 +428,7 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
 
     page.get_by_role("button", name="Save as profile").click()
     expect(job_text).to_contain_text("saved as profile version", timeout=SLOW_MS)
+    expect(page.get_by_role("button", name="Save as profile")).to_be_disabled()  # once
     profiles = httpx.get(
         f"{live['url']}{API}/patients/{live['patients']['alice']}/profiles", headers=headers
     ).json()
@@ -401,6 +436,18 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     k, t = job["result"]["theta"]
     assert profiles[0]["k"] == pytest.approx(k) and profiles[0]["t"] == pytest.approx(t)
     assert [k, t] == list(best)  # what "Save as profile" stores is the gait just played
+    # Another patient chosen: the panel is no longer this job's (nothing of it saves there).
+    r = httpx.post(f"{live['url']}{API}/patients", headers=headers,
+                   json={"code": "A003", "mass_kg": 60, "height_m": 1.6})  # fmt: skip
+    assert r.status_code == 201, r.text
+    other = r.json()
+    page.get_by_role("button", name="Refresh patient list").click()
+    labelled(page, "Patient").click()
+    page.get_by_role("option", name=re.compile(r"^A003 ")).click()
+    expect(page.get_by_text("no learning job")).to_be_visible(timeout=SLOW_MS)
+    expect(page.get_by_role("button", name="Play best gait so far")).to_be_disabled()
+    assert httpx.get(f"{live['url']}{API}/patients/{other['id']}/profiles",
+                     headers=headers).json() == []  # fmt: skip
     page.context.close()
 
 
@@ -410,6 +457,11 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     page = open_page(browser, live["url"], live["tokens"]["bob"])
     wait_for_episode(page)
     labelled(page, "fixed-step baseline").check()
+    set_number(page, "rollouts K", "1000")  # refused, never clamped to 10
+    page.get_by_role("button", name="Start learning").click()
+    expect(page.get_by_text("rollouts K must be in [2, 10], got 1000")).to_be_visible(
+        timeout=SLOW_MS
+    )
     set_number(page, "rollouts K", "2")
     set_number(page, "updates", "50")
     page.get_by_role("button", name="Start learning").click()
@@ -418,8 +470,11 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     # Whichever update shows first: two may land between the same two frames.
     expect(job_text).to_contain_text(re.compile(r"update \d+/50"), timeout=SLOW_MS)
     job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
+    start = page.get_by_role("button", name="Start learning")
+    expect(start).to_be_disabled()  # a second job would leave this one without a page
     page.get_by_role("button", name="Cancel").click()
     expect(job_text).to_contain_text("cancelled", timeout=SLOW_MS)
+    expect(start).to_be_enabled()
     headers = {"Authorization": f"Bearer {live['tokens']['bob']}"}
     job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()
     assert job["status"] == "cancelled"
@@ -480,10 +535,13 @@ def test_cost_landscape_is_drawn(live: dict, browser: Browser) -> None:
     wait_for_episode(page, first)
     page.get_by_text("Cost landscape").click()
     page.get_by_role("button", name="Compute landscape").click()
-    expect(page.get_by_text(re.compile(r"^9 x 13 grid, 1 steps on 12 deg"))).to_be_visible(
-        timeout=SLOW_MS * 2
-    )
+    caption = page.get_by_text(re.compile(r"^B001: 9 x 13 grid, 1 step on 12 deg"))
+    expect(caption).to_be_visible(timeout=SLOW_MS * 2)
     image = page.locator("img").last
     expect(image).to_be_visible()
     assert image.bounding_box()["width"] > 200
+    slope = slider_thumb(page, "slope (deg)")
+    slope.focus()
+    slope.press("ArrowRight")  # another slope: the landscape shown is not for it
+    expect(caption).to_contain_text("Computed for other settings", timeout=SLOW_MS)
     page.context.close()

@@ -107,6 +107,13 @@ class Player:
             self._set_time(at_s)
             self._end_since = None
 
+    def clear(self) -> None:
+        """Stop playing: the scene keeps its last frame (an episode that no longer matches
+        the controls must not go on playing as if it did)."""
+        with self._lock:
+            self._track = None
+            self._end_since = None
+
     def now_s(self) -> float:
         with self._lock:
             return self._time()

@@ -11,6 +11,7 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,6 +19,7 @@ import numpy as np
 import viser
 import viser.uplot
 
+from exogait.models.checks import in_range
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.gait import MAX_SLOPE_DEG
@@ -43,6 +45,7 @@ from exogait.sessions import Database, SessionsError
 from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
+from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.tables import User
 from exogait.stamp import made_by, science_stamp
@@ -63,6 +66,9 @@ CURVES = (
     ("crutch_load_n", "crutch load (N)", (230, 130, 0)),
 )
 """The learning curves of the paper's Fig. 6 a-d, per update."""
+NO_CURVE = (np.zeros(1), np.full(1, np.nan))
+"""A curve with nothing to draw yet. Not an empty one: uPlot made with no points never sets
+its x scale again, and the job's points would never be drawn."""
 
 
 @dataclass
@@ -104,6 +110,25 @@ def episode_summary(result: EpisodeResult) -> str:
     )
 
 
+def typed_number(
+    handle: Any, label: str, low: float, high: float, *, integer: bool = False
+) -> float:
+    """The number typed in the text box ``handle``, within [low, high]; ``ValueError`` naming
+    the box otherwise. Text boxes, not number inputs: a number input clamps what is typed to
+    its range and sends nothing for an empty box or letters, so the page would go on with a
+    value other than the one shown, without a word."""
+    text = str(handle.value).strip()
+    if not text:
+        raise ValueError(f"{label}: give a number")
+    try:
+        x = float(text)
+    except ValueError:
+        raise ValueError(f"{label}: {text!r} is not a number") from None
+    if integer and not (math.isfinite(x) and x == int(x)):
+        raise ValueError(f"{label} must be a whole number, got {text}")
+    return in_range(label, int(x) if integer else x, low, high)
+
+
 def _ranged(handle: Any) -> bool:
     """Whether a control has a min and a max (a slider), not a checkbox."""
     return getattr(handle, "min", None) is not None and getattr(handle, "max", None) is not None
@@ -128,6 +153,8 @@ class LiveSession:
         self.player.on_first_frame = self._first_frame
         self.episodes = EpisodeWorker(self._episode_started, self._episode_done, self._failed)
         self._loading_profile = False
+        self._job_running = False
+        self._redrawing = self._redraw_again = False
         self._choosing_version = False
         self._shown_profile: Any = None
         self._version_labels: dict[str, int] = {}
@@ -171,10 +198,10 @@ class LiveSession:
             )
         with gui.add_folder("New patient", expand_by_default=False):
             self.new_code = gui.add_text("code", "", hint="pseudonymous, e.g. P-017")
-            self.new_mass = gui.add_number("mass (kg)", 75.0, min=MASS_RANGE_KG[0],
-                                           max=MASS_RANGE_KG[1], step=0.5)  # fmt: skip
-            self.new_height = gui.add_number("height (m)", 1.75, min=HEIGHT_RANGE_M[0],
-                                             max=HEIGHT_RANGE_M[1], step=0.01)  # fmt: skip
+            mass_hint = f"{MASS_RANGE_KG[0]:g}-{MASS_RANGE_KG[1]:g} kg"
+            self.new_mass = gui.add_text("mass (kg)", "75", hint=mass_hint)
+            height_hint = f"{HEIGHT_RANGE_M[0]:g}-{HEIGHT_RANGE_M[1]:g} m"
+            self.new_height = gui.add_text("height (m)", "1.75", hint=height_hint)
             self.add_patient = gui.add_button("Add patient")
         with gui.add_folder("Playback"):
             self.status = gui.add_markdown("starting…")
@@ -191,23 +218,21 @@ class LiveSession:
             self.table = gui.add_markdown("")
         with gui.add_folder("Learning (PI²)"):
             # The REST API's limits (models/limits.py): a job started here is one it could start.
-            self.n_rollouts = gui.add_number("rollouts K", 5, min=ROLLOUTS_RANGE[0],
-                                             max=ROLLOUTS_RANGE[1], step=1)  # fmt: skip
-            self.lam = gui.add_number("lambda", DEFAULT_LAMBDA, min=0.001, max=MAX_LAMBDA,
-                                      step=0.01)  # fmt: skip
-            self.sigma_k = gui.add_number("sigma k", DEFAULT_KT_SIGMA[0], min=0.0, max=MAX_SIGMA,
-                                          step=0.01)  # fmt: skip
-            self.sigma_t = gui.add_number("sigma t (m)", DEFAULT_KT_SIGMA[1], min=0.0, max=0.5,
-                                          step=0.005)  # fmt: skip
-            self.n_updates = gui.add_number("updates", 20, min=1, max=MAX_UPDATES, step=1)
+            k_range = f"{ROLLOUTS_RANGE[0]}-{ROLLOUTS_RANGE[1]}"
+            self.n_rollouts = gui.add_text("rollouts K", "5", hint=k_range)
+            lam_hint = f"PI²'s temperature, above 0, up to {MAX_LAMBDA:g}"
+            self.lam = gui.add_text("lambda", f"{DEFAULT_LAMBDA:g}", hint=lam_hint)
+            sigma_hint = f"0-{MAX_SIGMA:g}; not both sigmas 0"
+            self.sigma_k = gui.add_text("sigma k", f"{DEFAULT_KT_SIGMA[0]:g}", hint=sigma_hint)
+            self.sigma_t = gui.add_text("sigma t (m)", f"{DEFAULT_KT_SIGMA[1]:g}", hint=sigma_hint)
+            self.n_updates = gui.add_text("updates", "20", hint=f"1-{MAX_UPDATES}")
             self.start = gui.add_button("Start learning")
             self.cancel = gui.add_button("Cancel", disabled=True)
             self.progress = gui.add_progress_bar(0.0)
             self.job_text = gui.add_markdown("no learning job")
-            empty = (np.zeros(0), np.zeros(0))
             self.curves = {
                 key: gui.add_uplot(
-                    empty,
+                    NO_CURVE,
                     ({"label": "update"}, {"label": label, "stroke": f"rgb{colour}"}),
                     title=label,
                     scales={"x": {"time": False}},  # x is the update index, not a date
@@ -223,25 +248,44 @@ class LiveSession:
             self.land_text = gui.add_markdown("")
             self.land_image = gui.add_image(np.full((8, 8, 3), 255, dtype=np.uint8), visible=False)
 
+        act = self._signed_in_to
         for control in (self.k, self.t, self.slope, self.n_steps, self.w1, self.w2, self.w3,
                         self.fixed, self.fixed_m):  # fmt: skip
-            control.on_update(lambda _e: self._control_changed())
-        self.patient.on_update(lambda _e: self._patient_changed())
-        self.save_settings.on_click(lambda _e: self._save_settings())
-        self.versions.on_update(lambda _e: self._version_chosen())
-        self.make_active.on_click(lambda _e: self._make_active())
-        self.download.on_click(lambda _e: self._download_cycle())
-        self.refresh.on_click(lambda _e: self._refresh_patients())
-        self.add_patient.on_click(lambda _e: self._add_patient())
+            control.on_update(act(self._control_changed))
+        self.patient.on_update(act(self._patient_changed))
+        self.save_settings.on_click(act(self._save_settings))
+        self.versions.on_update(act(self._version_chosen))
+        self.make_active.on_click(act(self._make_active))
+        self.download.on_click(act(self._download_cycle))
+        self.refresh.on_click(act(self._refresh_patients))
+        self.add_patient.on_click(act(self._add_patient))
         self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
         self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
         self.detailed.on_update(lambda _e: self.scene.set_lighting(self.detailed.value))
         self.go_step.on_update(lambda _e: self._seek_step(int(self.go_step.value) - 1))
-        self.start.on_click(lambda _e: self._start_learning())
-        self.cancel.on_click(lambda _e: self._cancel_learning())
-        self.play_best.on_click(lambda _e: self._play_best())
-        self.save.on_click(lambda _e: self._save_profile())
-        self.land_button.on_click(lambda _e: self._compute_landscape())
+        self.start.on_click(act(self._start_learning))
+        self.cancel.on_click(act(self._cancel_learning))
+        self.play_best.on_click(act(self._play_best))
+        self.save.on_click(act(self._save_profile))
+        self.land_button.on_click(act(self._compute_landscape))
+
+    def _signed_in_to(self, action: Callable[[], None]) -> Callable[[Any], None]:
+        """``action`` as a control's callback, run only while the tab's user may still act:
+        a token revoked or replaced since the tab signed in stops it at once (the tab's
+        websocket outlives the sign-in that opened it)."""
+
+        def run(_event: Any) -> None:
+            try:
+                now = user_store.get_user(self.ctx.db, self.user.id)
+            except DATABASE_UNAVAILABLE:  # cannot tell: what needs the database says so
+                now = self.user
+            if now is None or now.revoked_at is not None or now.token_hash != self.user.token_hash:
+                self.notify("Signed out", "your API token was revoked or replaced: sign in "
+                            "again with your current token", error=True)  # fmt: skip
+                return
+            action()
+
+        return run
 
     @staticmethod
     def _patient_label(p: Any) -> str:
@@ -290,6 +334,8 @@ class LiveSession:
             spec = self.episode_spec()
         except ValueError as exc:  # e.g. all three weights at zero
             self.status.content = f"**Cannot walk:** {exc}"
+            self.table.content = ""
+            self.player.clear()  # the last episode is not these controls' any more
             return
         self.last_change_at = time.perf_counter()
         self.status.content = "simulating…"
@@ -308,18 +354,14 @@ class LiveSession:
 
     def _add_patient(self) -> None:
         """A new patient of this clinician, from the form; shown at once."""
-        if self.new_mass.value is None or self.new_height.value is None:  # a box left empty
-            self.notify("Patient not added", "give the mass (kg) and height (m)", error=True)
-            return
         try:
+            mass = typed_number(self.new_mass, "mass (kg)", *MASS_RANGE_KG)
+            height = typed_number(self.new_height, "height (m)", *HEIGHT_RANGE_M)
             p = patient_store.create_patient(
-                self.ctx.db,
-                self.user,
-                code=self.new_code.value.strip(),
-                mass_kg=float(self.new_mass.value),
-                height_m=float(self.new_height.value),
-            )
-        except SessionsError as exc:  # a bad or taken code, a mass outside the human range...
+                self.ctx.db, self.user, code=self.new_code.value.strip(), mass_kg=mass,
+                height_m=height,
+            )  # fmt: skip
+        except (ValueError, SessionsError) as exc:  # a box empty or out of range, a taken code
             self.notify("Patient not added", str(exc), error=True)
             return
         self.new_code.value = ""
@@ -330,6 +372,12 @@ class LiveSession:
         body = self.patient_body()
         if body != self.scene.patient:
             self.scene = HehaScene(self.client, body, float(self.slope.value), self.detailed.value)
+        # The learning panel and the landscape were the other patient's: what they hold
+        # (Save as profile, Play best, Cancel) must not act on this one.
+        self._unfollow()
+        self._landscape = None
+        self.land_image.visible = False
+        self.land_text.content = ""
         self._load_profile()
         self._follow_active_job()
         self.rerun()
@@ -337,6 +385,7 @@ class LiveSession:
     def _control_changed(self) -> None:
         if not self._loading_profile:  # a loaded profile walks once, after all its values
             self.rerun()
+            self._redraw_landscape_soon()  # its marker of the current gait
 
     # -- profiles ----------------------------------------------------------------------------
 
@@ -441,7 +490,8 @@ class LiveSession:
         REST API walks it)."""
         row, profile = self.patient_row(), self._shown_profile
         if row is None or profile is None:
-            self.notify("Not exported", "only a saved profile is exported: save one first", True)
+            why = "save one first" if row else "the demo patient has none: add a patient first"
+            self.notify("Not exported", f"only a saved profile is exported: {why}", True)
             return
         self.download.disabled = True
 
@@ -534,15 +584,23 @@ class LiveSession:
                 f"a learning job walks at most {MAX_EPISODE_STEPS} steps per episode; "
                 f"set steps N to {MAX_EPISODE_STEPS} or fewer"
             )
+        lam = typed_number(self.lam, "lambda", 0.0, MAX_LAMBDA)
+        if lam <= 0.0:
+            raise ValueError(f"lambda must be > 0 (PI²'s temperature), got {lam:g}")
         return LearnSpec(
             k0=spec.k,
             t0=spec.t,
             slope_deg=spec.slope_deg,
             n_steps=spec.n_steps,
-            n_rollouts=int(self.n_rollouts.value),
-            n_updates=int(self.n_updates.value),
-            sigma=(float(self.sigma_k.value), float(self.sigma_t.value)),
-            lam=float(self.lam.value),
+            n_rollouts=int(
+                typed_number(self.n_rollouts, "rollouts K", *ROLLOUTS_RANGE, integer=True)
+            ),
+            n_updates=int(typed_number(self.n_updates, "updates", 1, MAX_UPDATES, integer=True)),
+            sigma=(
+                typed_number(self.sigma_k, "sigma k", 0.0, MAX_SIGMA),
+                typed_number(self.sigma_t, "sigma t (m)", 0.0, MAX_SIGMA),
+            ),
+            lam=lam,
             weights=spec.weights,
             patient=spec.patient,
         )
@@ -551,7 +609,7 @@ class LiveSession:
         row = self.patient_row()
         if row is None:
             self.notify("No patient", "Learning needs a patient of yours in the database: "
-                        "add one over the REST API first.", error=True)  # fmt: skip
+                        "add one under New patient first.", error=True)  # fmt: skip
             return
         try:
             spec = self.learn_spec()
@@ -599,8 +657,16 @@ class LiveSession:
     def _maybe_follow(self, job_id: int) -> None:
         row = self.patient_row()
         job = job_store.get_job(self.ctx.db, self.user, job_id)
-        if job is not None and row is not None and job.patient_id == row.id:
-            self._follow(job_id)
+        if job is None or row is None or job.patient_id != row.id:
+            return
+        if self._job_running:  # the job shown goes on being shown (and cancellable) here
+            self.notify(
+                "Another learning job",
+                f"job {job_id} was queued for {row.code} too (another tab or a script); "
+                f"job {self.job_id} stays shown here",
+            )
+            return
+        self._follow(job_id)
 
     def _follow_active_job(self) -> None:
         """On opening (or switching patient), pick up a job already running for the patient."""
@@ -626,16 +692,36 @@ class LiveSession:
                 return
             self.job_id = job_id
             self.job_events = []
+            self._job_running = True
         self.job_text.content = f"job {job_id}: queued"
+        self._reset_job_panel(running=True)
+        if not self.ctx.jobs.watch(job_id, lambda e: self._job_event(job_id, e)):
+            self.job_text.content = f"job {job_id}: already finished"
+            self._job_ended()
+
+    def _unfollow(self) -> None:
+        """Show no job (the patient changed): the job itself runs on."""
+        with self._lock:
+            self.job_id = None
+            self.job_events = []
+            self._job_running = False
+        self.job_text.content = "no learning job"
+        self._reset_job_panel(running=False)
+
+    def _reset_job_panel(self, running: bool) -> None:
         self.progress.value = 0.0
-        self.cancel.disabled = False
+        self.cancel.disabled = not running
+        self.start.disabled = running  # one job per tab at a time: a second would orphan it
         self.save.disabled = True
         self.play_best.disabled = True
         for plot in self.curves.values():
-            plot.data = (np.zeros(0), np.zeros(0))
-        if not self.ctx.jobs.watch(job_id, lambda e: self._job_event(job_id, e)):
-            self.job_text.content = f"job {job_id}: already finished"
-            self.cancel.disabled = True
+            plot.data = NO_CURVE
+
+    def _job_ended(self) -> None:
+        with self._lock:
+            self._job_running = False
+        self.cancel.disabled = True
+        self.start.disabled = False
 
     def _job_event(self, job_id: int, event: dict[str, Any]) -> None:
         if self._closed or job_id != self.job_id:
@@ -669,7 +755,7 @@ class LiveSession:
             )
         elif event["type"] == "end":
             status = event["status"]
-            self.cancel.disabled = True
+            self._job_ended()
             self.save.disabled = status != "succeeded"
             if status == "succeeded":
                 self.progress.value = 100.0
@@ -702,14 +788,20 @@ class LiveSession:
         self.rerun()
 
     def _save_profile(self) -> None:
-        if self.job_id is None:
+        row, job_id = self.patient_row(), self.job_id
+        if job_id is None or row is None:
             return
         try:
-            p = profile_store.save_job(self.ctx.db, self.user, self.job_id)
+            job = job_store.get_job(self.ctx.db, self.user, job_id)
+            if job is None or job.patient_id != row.id:  # never another patient's gait
+                self.notify("Not saved", f"job {job_id} is not {row.code}'s", error=True)
+                return
+            p = profile_store.save_job(self.ctx.db, self.user, job_id)
         except SessionsError as exc:
             self.notify("Not saved", str(exc), error=True)
             return
-        self.notify("Profile saved", f"version {p.version} of the patient's profile, active")
+        self.save.disabled = True  # once: a second click would store the same gait again
+        self.notify("Profile saved", f"version {p.version} of {row.code}'s profile, active")
         self.job_text.content += f" — saved as profile version {p.version}"
         self._load_profile(p.version, "saved from the learned gait")
         self.rerun()  # the learned [k, t] is on the controls now
@@ -738,10 +830,6 @@ class LiveSession:
         def work() -> None:
             try:
                 self._landscape = self.ctx.landscapes.get(spec, progress)
-                self.land_text.content = (
-                    f"{len(spec.ks)} x {len(spec.ts)} grid, {spec.base.n_steps} steps on "
-                    f"{spec.base.slope_deg:g} deg (grey cells fell)"
-                )
                 self._redraw_landscape()
             except Exception as exc:
                 log.exception("landscape failed")
@@ -753,13 +841,52 @@ class LiveSession:
         threading.Thread(target=work, name="exogait-landscape", daemon=True).start()
 
     def _redraw_landscape(self) -> None:
-        if self._landscape is None:
+        landscape = self._landscape
+        if landscape is None:
             return
         with self._lock:
             path = [tuple(e["theta"]) for e in self.job_events if e["type"] == "update"]
         current = (float(self.k.value), float(self.t.value))
-        self.land_image.image = landscape_image(self._landscape, path, current)
+        self.land_image.image = landscape_image(landscape, path, current)
         self.land_image.visible = True
+        self.land_text.content = self._landscape_caption(landscape.spec)
+
+    def _landscape_caption(self, spec: LandscapeSpec) -> str:
+        row = self.patient_row()
+        who = row.code if row is not None else "demo patient"
+        line = (f"{who}: {len(spec.ks)} x {len(spec.ts)} grid, {spec.base.n_steps} "
+                f"step{'s' if spec.base.n_steps != 1 else ''} on {spec.base.slope_deg:g} deg "
+                "(grey cells fell)")  # fmt: skip
+        try:
+            same = self.landscape_spec() == spec
+        except ValueError:  # the controls describe no episode (all weights zero)
+            same = False
+        return line if same else line + ". **Computed for other settings**: compute it again"
+
+    def _redraw_landscape_soon(self) -> None:
+        """Redraw the landscape off the callback thread, once more if asked meanwhile (a
+        slider drag asks many times; drawing takes tens of milliseconds)."""
+        if self._landscape is None:
+            return
+        with self._lock:
+            if self._redrawing:
+                self._redraw_again = True
+                return
+            self._redrawing = True
+
+        def work() -> None:
+            while True:
+                try:
+                    self._redraw_landscape()
+                except Exception:
+                    log.exception("landscape redraw failed")
+                with self._lock:
+                    if not self._redraw_again:
+                        self._redrawing = False
+                        return
+                    self._redraw_again = False
+
+        threading.Thread(target=work, name="exogait-landscape-redraw", daemon=True).start()
 
     # -- lifetime ----------------------------------------------------------------------------
 
