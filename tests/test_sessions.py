@@ -740,6 +740,8 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     jobs.set_status(db, job.id, "succeeded", result={"theta": [1.5, 0.1], "evaluation": walked})
     saved = profiles.save_job(db, alice, job.id)
     assert saved.job_id == job.id and saved.patient_id == patient.id
+    with pytest.raises(Conflict, match=rf"job {job.id} is saved already: profile version 1 "):
+        profiles.save_job(db, alice, job.id)  # once: no second, identical version
     # but not a learned gait that fell: it would be her patient's active profile
     fell = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
     jobs.set_status(db, fell.id, "running")

@@ -155,6 +155,16 @@ def create_version(
             if job.patient_id is not None and job.patient_id != patient.id:
                 raise Invalid(f"job {job_id} belongs to patient {job.patient_id}, not {patient.id}")
             stamp = job.stamp  # the parameters are the job's: so is their provenance
+            saved = session.scalar(
+                select(Profile.version).where(
+                    Profile.patient_id == patient.id, Profile.job_id == job_id
+                )
+            )
+            if saved is not None:  # a second click or a retried request: no duplicate version
+                raise Conflict(
+                    f"job {job_id} is saved already: profile version {saved} "
+                    "(activate that version to use it again)"
+                )
         latest = session.scalar(
             select(func.max(Profile.version)).where(Profile.patient_id == patient.id)
         )
@@ -264,7 +274,8 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
 
     ``NotFound`` if the actor may not see the job; ``Conflict`` unless it succeeded, was run
     for a patient, and its learned gait walked all its steps (a gait that fell is never made
-    a patient's profile: it would become the active one, and exportable).
+    a patient's profile: it would become the active one, and exportable), or if the job is
+    saved already (``create_version``).
     """
     job = jobs.get_job(db, actor, job_id)
     if job is None:
