@@ -296,7 +296,12 @@ def create_app(
         409: {"model": schemas.ErrorOut, "description": "contradicts what is stored"},
         422: {"model": schemas.ValidationErrorOut, "description": "invalid input"},
         429: {"model": schemas.ErrorOut, "description": "the job queue is full"},
-        503: {"model": schemas.ErrorOut, "description": "an episode took too long or failed"},
+        500: {"model": schemas.ErrorOut, "description": "an unexpected error (logged)"},
+        503: {
+            "model": schemas.ErrorOut,
+            "description": "the database cannot be reached (Retry-After), or an episode took "
+            "too long or lost its worker",
+        },
     }
     api = APIRouter(prefix="/api/v1", responses=errors)
 
@@ -308,7 +313,13 @@ def create_app(
     def require_patient(st: State, user: User, patient_id: int) -> Any:
         return found(patient_store.get_patient(st.db, user, patient_id), "patient", patient_id)
 
-    @api.post("/patients", status_code=201)
+    @api.post(
+        "/patients",
+        status_code=201,
+        responses={
+            403: {"model": schemas.ErrorOut, "description": "owner_id given by a non-admin"}
+        },
+    )
     async def create_patient(
         body: schemas.PatientCreate, st: StateDep, user: UserDep
     ) -> schemas.PatientOut:
@@ -490,7 +501,7 @@ def create_app(
         )
         return {"id": row.id, "stamp": row.stamp, **metrics}
 
-    @api.get("/audit")
+    @api.get("/audit", responses={403: {"model": schemas.ErrorOut, "description": "not an admin"}})
     async def read_audit_log(
         st: StateDep,
         user: UserDep,
