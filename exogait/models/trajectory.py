@@ -33,7 +33,7 @@ def gait_cycle_of(result: EpisodeResult) -> GaitCycle:
         raise ValueError("gait_cycle_of needs the result of a cycle_spec episode")
     heha = heha_for(spec.patient, float(spec.slope_deg))
     motion = result.motion
-    t = motion.t - motion.t[0]
+    t = np.round(motion.t - motion.t[0], 9)  # s: 0.01, not 0.010000000000000009
     angles = {j: motion.qpos[:, heha.qpos_adr[j]].copy() for j in JOINTS}
     dt = float(np.median(np.diff(t)))
     return GaitCycle(rate_hz=round(1.0 / dt), t=t, angles=angles, stable=result.m == 2)

@@ -58,10 +58,10 @@ log = logging.getLogger("exogait.web")
 
 DEMO_PATIENT = "demo patient (75 kg, 1.75 m)"
 NO_PROFILE = "none saved yet"
-SPEEDS = ("0.25", "0.5", "1", "2")
+SPEEDS = ("0.25x", "0.5x", "1x", "2x")
 CURVES = (
     ("cost", "cost R", (220, 50, 50)),
-    ("pitch_variance_deg2", "pitch variance (deg^2)", (60, 60, 220)),
+    ("pitch_variance_deg2", "pitch variance (deg²)", (60, 60, 220)),
     ("m", "stable steps m", (40, 150, 60)),
     ("crutch_load_n", "crutch load (N)", (230, 130, 0)),
 )
@@ -205,7 +205,7 @@ class LiveSession:
             self.add_patient = gui.add_button("Add patient")
         with gui.add_folder("Playback"):
             self.status = gui.add_markdown("starting…")
-            self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1")
+            self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1x")
             self.paused = gui.add_checkbox("pause", False)
             self.go_step = gui.add_slider("go to step", 1, 6, 1, 1)
             self.detailed = gui.add_checkbox(
@@ -259,7 +259,7 @@ class LiveSession:
         self.download.on_click(act(self._download_cycle))
         self.refresh.on_click(act(self._refresh_patients))
         self.add_patient.on_click(act(self._add_patient))
-        self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value)))
+        self.speed.on_update(lambda _e: self.player.set_speed(float(self.speed.value[:-1])))
         self.paused.on_update(lambda _e: self.player.set_paused(self.paused.value))
         self.detailed.on_update(lambda _e: self.scene.set_lighting(self.detailed.value))
         self.go_step.on_update(lambda _e: self._seek_step(int(self.go_step.value) - 1))
