@@ -22,7 +22,10 @@ from playwright.sync_api import Browser, Locator, Page, expect, sync_playwright
 from playwright.sync_api import TimeoutError as PlaywrightTimeout
 from serving import Server, add_user, free_port
 
+from exogait.models.learning import LearnSpec
+from exogait.models.patient import Patient
 from exogait.sessions import Database, audit
+from exogait.sessions import jobs as job_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
 from exogait.web.bench import (
@@ -544,4 +547,30 @@ def test_cost_landscape_is_drawn(live: dict, browser: Browser) -> None:
     slope.focus()
     slope.press("ArrowRight")  # another slope: the landscape shown is not for it
     expect(caption).to_contain_text("Computed for other settings", timeout=SLOW_MS)
+    page.context.close()
+
+
+def test_a_job_a_server_stop_interrupted_is_resumed_from_the_page(
+    live: dict, browser: Browser
+) -> None:
+    """The newest interrupted job of the patient is offered, and "Resume job" runs it on."""
+    url, token = live["url"], add_user(live["db_url"], "erin", "clinician")
+    headers = {"Authorization": f"Bearer {token}"}
+    r = httpx.post(f"{url}{API}/patients", headers=headers,
+                   json={"code": "E001", "mass_kg": 75, "height_m": 1.75})  # fmt: skip
+    assert r.status_code == 201, r.text
+    spec = LearnSpec(slope_deg=6.0, n_steps=1, n_rollouts=2, n_updates=2,
+                     patient=Patient(75, 1.75))  # fmt: skip
+    with Database(live["db_url"]) as db:  # as a server stop leaves it
+        erin = user_store.get_user_by_name(db, "erin")
+        job = job_store.create_job(db, erin, spec, patient_id=r.json()["id"])
+        job_store.set_status(db, job.id, "running")
+        job_store.set_status(db, job.id, "interrupted", error=job_store.SERVER_STOPPED)
+    page = open_page(browser, url, token)
+    job_text = page.get_by_text(re.compile(rf"^job {job.id}: "))
+    expect(job_text).to_contain_text("interrupted", timeout=SLOW_MS)
+    page.get_by_role("button", name="Resume job").click()
+    expect(job_text).to_contain_text("succeeded", timeout=2 * SLOW_MS)
+    assert httpx.get(f"{url}{API}/jobs/{job.id}", headers=headers).json()["status"] == "succeeded"
+    expect(page.get_by_role("button", name="Resume job")).to_be_hidden()
     page.context.close()

@@ -34,7 +34,14 @@ from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient as Body
 from exogait.server import exports, schemas
-from exogait.server.jobs import JobQueue, QueueFull, launch, replayed_event, started_event
+from exogait.server.jobs import (
+    JobQueue,
+    QueueFull,
+    launch,
+    replayed_event,
+    resume,
+    started_event,
+)
 from exogait.sessions import (
     Conflict,
     Database,
@@ -659,18 +666,9 @@ def create_app(
     @api.post("/jobs/{job_id}/resume", status_code=202)
     async def resume_job(job_id: Id, st: StateDep, user: UserDep) -> schemas.JobOut:
         job = await run_in_threadpool(require_job, st, user, job_id)
-        if job.status not in ("interrupted", "cancelled", "failed"):
-            raise HTTPException(409, f"job {job_id} is {job.status}; nothing to resume")
-        if st.jobs.queued() >= st.jobs.maxsize:
-            raise full_queue()
-        before, error = job.status, job.error
-        job = await run_in_threadpool(job_store.set_status, st.db, job_id, "queued")
         try:
-            st.jobs.submit(job_id, LearnSpec.from_dict(job.spec), checkpoint=job.checkpoint)
-        except QueueFull:  # filled since the check above: the job stays as it was
-            await run_in_threadpool(
-                lambda: job_store.set_status(st.db, job_id, before, error=error)
-            )
+            job = await run_in_threadpool(resume, st.db, st.jobs, job)
+        except QueueFull:
             raise full_queue() from None
         return job_out(job)
 

@@ -93,6 +93,32 @@ def launch(db: Database, queue: JobQueue, user: User, spec: LearnSpec, patient_i
     return job
 
 
+RESUMABLE = ("interrupted", "cancelled", "failed")
+"""The statuses from which a job continues from its last completed update."""
+
+
+def resume(db: Database, queue: JobQueue, job: Job) -> Job:
+    """Queue a stopped job again, from the checkpoint of its last completed update. Used by
+    the REST API and the live view alike.
+
+    ``Conflict`` if it is not stopped (or was made by another version of the science, see
+    ``sessions.jobs.set_status``); ``QueueFull`` if the queue has no room (the job then stays
+    as it was).
+    """
+    if job.status not in RESUMABLE:
+        raise Conflict(f"job {job.id} is {job.status}; nothing to resume")
+    if queue.queued() >= queue.maxsize:
+        raise QueueFull()
+    before, error = job.status, job.error
+    job = job_store.set_status(db, job.id, "queued")
+    try:
+        queue.submit(job.id, LearnSpec.from_dict(job.spec), checkpoint=job.checkpoint)
+    except QueueFull:  # filled since the check above: the job stays as it was
+        job_store.set_status(db, job.id, before, error=error)
+        raise
+    return job
+
+
 class JobStore(Protocol):
     """Where the queue records what happens to a job (implemented over ``sessions``)."""
 

@@ -39,7 +39,7 @@ from exogait.models.pi2 import (
     DEFAULT_LAMBDA,
 )
 from exogait.server import exports
-from exogait.server.jobs import JobQueue, QueueFull, launch
+from exogait.server.jobs import JobQueue, QueueFull, launch, resume
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.sessions import Database, SessionsError
 from exogait.sessions import jobs as job_store
@@ -154,6 +154,7 @@ class LiveSession:
         self.episodes = EpisodeWorker(self._episode_started, self._episode_done, self._failed)
         self._loading_profile = False
         self._job_running = False
+        self._resumable: Any = None  # an interrupted job of the patient, offered to resume
         self._redrawing = self._redraw_again = False
         self._choosing_version = False
         self._shown_profile: Any = None
@@ -228,6 +229,11 @@ class LiveSession:
             self.n_updates = gui.add_text("updates", "20", hint=f"1-{MAX_UPDATES}")
             self.start = gui.add_button("Start learning")
             self.cancel = gui.add_button("Cancel", disabled=True)
+            self.resume = gui.add_button(
+                "Resume job",
+                visible=False,
+                hint="Continue the interrupted job from its last completed update.",
+            )
             self.progress = gui.add_progress_bar(0.0)
             self.job_text = gui.add_markdown("no learning job")
             self.curves = {
@@ -265,6 +271,7 @@ class LiveSession:
         self.go_step.on_update(lambda _e: self._seek_step(int(self.go_step.value) - 1))
         self.start.on_click(act(self._start_learning))
         self.cancel.on_click(act(self._cancel_learning))
+        self.resume.on_click(act(self._resume_learning))
         self.play_best.on_click(act(self._play_best))
         self.save.on_click(act(self._save_profile))
         self.land_button.on_click(act(self._compute_landscape))
@@ -685,6 +692,38 @@ class LiveSession:
             if self.ctx.jobs.active(job.id):
                 self._follow(job.id)
                 return
+        # None runs: the newest one a server stop interrupted can go on from here.
+        stopped = job_store.list_jobs(
+            self.ctx.db, self.user, status="interrupted", patient_id=row.id, history=False
+        )
+        if stopped:
+            self._offer_resume(stopped[-1])
+
+    def _offer_resume(self, job: Any) -> None:
+        with self._lock:
+            self._resumable = job
+        self.job_text.content = (
+            f"job {job.id}: interrupted ({job.error or 'the server stopped'}); "
+            "Resume job continues it from its last completed update"
+        )
+        self.resume.visible = True
+
+    def _resume_learning(self) -> None:
+        with self._lock:
+            job, self._resumable = self._resumable, None
+        if job is None:
+            return
+        self.resume.visible = False
+        try:
+            resumed = resume(self.ctx.db, self.ctx.jobs, job)
+        except QueueFull:
+            self.notify("Queue full", "The job queue is full; try again later.", error=True)
+            self._offer_resume(job)
+            return
+        except SessionsError as exc:  # resumed elsewhere meanwhile, another science version
+            self.notify("Not resumed", str(exc), error=True)
+            return
+        self._follow(resumed.id)
 
     def _follow(self, job_id: int) -> None:
         with self._lock:
@@ -693,6 +732,8 @@ class LiveSession:
             self.job_id = job_id
             self.job_events = []
             self._job_running = True
+            self._resumable = None
+        self.resume.visible = False
         self.job_text.content = f"job {job_id}: queued"
         self._reset_job_panel(running=True)
         if not self.ctx.jobs.watch(job_id, lambda e: self._job_event(job_id, e)):
@@ -705,6 +746,8 @@ class LiveSession:
             self.job_id = None
             self.job_events = []
             self._job_running = False
+            self._resumable = None
+        self.resume.visible = False
         self.job_text.content = "no learning job"
         self._reset_job_panel(running=False)
 
