@@ -115,7 +115,8 @@ def test_health_and_docs_need_no_token(stack) -> None:
     assert list(events["content"]) == ["text/event-stream"]
     trajectory = schema["paths"]["/api/v1/profiles/{profile_id}/trajectory"]["get"]
     assert set(trajectory["responses"]["200"]["content"]) == {"application/json", "text/csv"}
-    assert "409" in trajectory["responses"]  # a gait that falls is not exported
+    refused = trajectory["responses"]["409"]  # a gait that falls is not exported
+    assert refused["content"]["application/json"]["schema"]["$ref"].endswith("/ErrorOut")
     assert "403" in schema["paths"]["/api/v1/audit"]["get"]["responses"]  # admins only
     assert {"500", "503"} <= set(job)
     statuses = schema["components"]["schemas"]["JobOut"]["properties"]["status"]["enum"]

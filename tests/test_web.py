@@ -7,6 +7,7 @@ missing browser fails these tests rather than skipping them.
 
 from __future__ import annotations
 
+import json
 import re
 import time
 from collections.abc import Iterator
@@ -24,6 +25,7 @@ from serving import Server, add_user, free_port
 
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
+from exogait.server.runner import Cancelled, EpisodePool, LearningJob
 from exogait.sessions import Database, audit
 from exogait.sessions import jobs as job_store
 from exogait.sessions import profiles as profile_store
@@ -381,11 +383,14 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     set_number(page, "updates", "3")
     # Every text the job line shows, as the page shows it (playback keeps running meanwhile).
     page.evaluate(
-        """() => { window.jobTexts = [];
+        """() => { window.jobTexts = []; window.notices = [];
         new MutationObserver(() => {
           for (const el of document.querySelectorAll('p')) {
             const s = el.innerText;
             if (/^job \\d+: /.test(s) && !window.jobTexts.includes(s)) window.jobTexts.push(s);
+          }
+          for (const el of document.querySelectorAll('.mantine-Notification-title')) {
+            if (!window.notices.includes(el.innerText)) window.notices.push(el.innerText);
           }
         }).observe(document.body, {subtree: true, childList: true, characterData: true}); }"""
     )
@@ -400,6 +405,7 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     updates = [t for t in seen if re.match(rf"job {job_id}: update [0-3]/3, ", t)]
     assert len(updates) >= 2, seen  # of 4; two may land between the same two frames
     assert seen.index(updates[0]) < seen.index(next(t for t in seen if "succeeded" in t))
+    assert "Another learning job" not in page.evaluate("window.notices")  # it is this tab's
     # Four curves (cost, pitch variance, stable steps, crutch load), each with the job's
     # points: hovering a plot shows the value under the cursor in its legend.
     plots = page.locator(".uplot")
@@ -443,14 +449,12 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     r = httpx.post(f"{live['url']}{API}/patients", headers=headers,
                    json={"code": "A003", "mass_kg": 60, "height_m": 1.6})  # fmt: skip
     assert r.status_code == 201, r.text
-    other = r.json()
     page.get_by_role("button", name="Refresh patient list").click()
     labelled(page, "Patient").click()
     page.get_by_role("option", name=re.compile(r"^A003 ")).click()
     expect(page.get_by_text("no learning job")).to_be_visible(timeout=SLOW_MS)
-    expect(page.get_by_role("button", name="Play best gait so far")).to_be_disabled()
-    assert httpx.get(f"{live['url']}{API}/patients/{other['id']}/profiles",
-                     headers=headers).json() == []  # fmt: skip
+    for button in ("Play best gait so far", "Save as profile", "Cancel"):
+        expect(page.get_by_role("button", name=button)).to_be_disabled()
     page.context.close()
 
 
@@ -561,16 +565,30 @@ def test_a_job_a_server_stop_interrupted_is_resumed_from_the_page(
     assert r.status_code == 201, r.text
     spec = LearnSpec(slope_deg=6.0, n_steps=1, n_rollouts=2, n_updates=2,
                      patient=Patient(75, 1.75))  # fmt: skip
-    with Database(live["db_url"]) as db:  # as a server stop leaves it
+    first: list[dict] = []  # the checkpoint of its first update, as the runner saves it
+
+    def stop_after_first(_event: object) -> None:
+        learning.cancel()
+
+    learning = LearningJob(spec, EpisodePool(1), on_checkpoint=first.append,
+                           on_update=stop_after_first)  # fmt: skip
+    with pytest.raises(Cancelled):
+        learning.run()
+    with Database(live["db_url"]) as db:  # as a server stop leaves it: one update done
         erin = user_store.get_user_by_name(db, "erin")
         job = job_store.create_job(db, erin, spec, patient_id=r.json()["id"])
         job_store.set_status(db, job.id, "running")
+        job_store.append_update(db, job.id, first[0]["history"][-1], first[0])
         job_store.set_status(db, job.id, "interrupted", error=job_store.SERVER_STOPPED)
     page = open_page(browser, url, token)
     job_text = page.get_by_text(re.compile(rf"^job {job.id}: "))
     expect(job_text).to_contain_text("interrupted", timeout=SLOW_MS)
     page.get_by_role("button", name="Resume job").click()
     expect(job_text).to_contain_text("succeeded", timeout=2 * SLOW_MS)
-    assert httpx.get(f"{url}{API}/jobs/{job.id}", headers=headers).json()["status"] == "succeeded"
+    stored = httpx.get(f"{url}{API}/jobs/{job.id}", headers=headers).json()
+    kept = json.loads(json.dumps(first[0]["history"][0]))  # as JSON holds it
+    assert stored["status"] == "succeeded" and stored["history"][0] == kept
+    curves = drawn_curves(page)  # the update made before the stop is drawn too
+    assert all(c["n"] == len(stored["history"]) and c["xmin"] == 0 for c in curves), curves
     expect(page.get_by_role("button", name="Resume job")).to_be_hidden()
     page.context.close()

@@ -92,8 +92,9 @@ class DatabaseJobStore:
     ) -> None:
         job_store.set_status(self.db, job_id, status, result=result, error=error)
 
-    def status(self, job_id: int) -> str:
-        return job_store.load_job(self.db, job_id).status
+    def stored_end(self, job_id: int) -> dict[str, Any]:
+        job = job_store.load_job(self.db, job_id)
+        return {"status": job.status, "result": job.result, "error": job.error}
 
 
 class State:
@@ -320,13 +321,7 @@ def create_app(
     def require_patient(st: State, user: User, patient_id: int) -> Any:
         return found(patient_store.get_patient(st.db, user, patient_id), "patient", patient_id)
 
-    @api.post(
-        "/patients",
-        status_code=201,
-        responses={
-            403: {"model": schemas.ErrorOut, "description": "owner_id given by a non-admin"}
-        },
-    )
+    @api.post("/patients", status_code=201)
     async def create_patient(
         body: schemas.PatientCreate, st: StateDep, user: UserDep
     ) -> schemas.PatientOut:
@@ -451,7 +446,10 @@ def create_app(
                 "content": {"application/json": {}, "text/csv": {}},
                 "description": "joint angles of one gait cycle (rad), as JSON or CSV",
             },
-            409: {"description": "the profile's gait falls within its gait cycle: not exported"},
+            409: {
+                "model": schemas.ErrorOut,
+                "description": "the profile's gait falls within its gait cycle: not exported",
+            },
         },
     )
     async def profile_trajectory(

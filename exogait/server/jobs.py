@@ -105,6 +105,7 @@ def resume(db: Database, queue: JobQueue, job: Job) -> Job:
     ``sessions.jobs.set_status``); ``QueueFull`` if the queue has no room (the job then stays
     as it was).
     """
+    job = job_store.load_job(db, job.id)  # as it is now (the caller's copy may be old)
     if job.status not in RESUMABLE:
         raise Conflict(f"job {job.id} is {job.status}; nothing to resume")
     if queue.queued() >= queue.maxsize:
@@ -130,8 +131,9 @@ class JobStore(Protocol):
         self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
     ) -> None: ...
 
-    def status(self, job_id: int) -> str:
-        """The job's status as stored (read when the store refused the queue's end)."""
+    def stored_end(self, job_id: int) -> dict[str, Any]:
+        """The job's status, result and error as stored (read when the store refused the
+        queue's end)."""
         ...
 
 
@@ -459,12 +461,16 @@ class JobQueue:
                 end.status,
             )
         except Conflict as refused:
-            with contextlib.suppress(Exception):  # the refusal is what matters
-                event = {
-                    "type": "end",
-                    "status": self.store.status(entry.job_id),
-                    "error": f"this server's end of the job ({end.status}) was refused: {refused}",
-                }
+            why = f"this server's end of the job ({end.status}) was refused: {refused}"
+            try:
+                stored = self.store.stored_end(entry.job_id)
+            except Exception:  # the refusal is still what matters: say so
+                event = {"type": "end", "status": end.status,
+                         "error": f"{why}; what the database holds could not be read"}  # fmt: skip
+            else:
+                event = {"type": "end", "status": stored["status"], "error": why}
+                if stored["result"] is not None:
+                    event["result"] = stored["result"]
             raise
         finally:
             self._publish(entry, event)

@@ -54,6 +54,12 @@ class EpisodeWorker:
             self._generation += 1
             self._cond.notify()
 
+    def abandon(self) -> None:
+        """Stop the episode in progress and forget a waiting one: the controls describe none."""
+        with self._cond:
+            self._next = None
+            self._generation += 1
+
     def close(self) -> None:
         with self._cond:
             self._closed = True

@@ -154,6 +154,8 @@ class LiveSession:
         self.episodes = EpisodeWorker(self._episode_started, self._episode_done, self._failed)
         self._loading_profile = False
         self._job_running = False
+        self._starting = False  # a job being launched or resumed by this tab
+        self._landscape_for: object | None = None  # the request a landscape shown answers
         self._resumable: Any = None  # an interrupted job of the patient, offered to resume
         self._redrawing = self._redraw_again = False
         self._choosing_version = False
@@ -284,13 +286,18 @@ class LiveSession:
         def run(_event: Any) -> None:
             try:
                 now = user_store.get_user(self.ctx.db, self.user.id)
-            except DATABASE_UNAVAILABLE:  # cannot tell: what needs the database says so
-                now = self.user
-            if now is None or now.revoked_at is not None or now.token_hash != self.user.token_hash:
-                self.notify("Signed out", "your API token was revoked or replaced: sign in "
-                            "again with your current token", error=True)  # fmt: skip
-                return
-            action()
+                if (
+                    now is None
+                    or now.revoked_at is not None
+                    or now.token_hash != self.user.token_hash
+                ):
+                    self.notify("Signed out", "your API token was revoked or replaced: sign "
+                                "in again with your current token", error=True)  # fmt: skip
+                    return
+                action()
+            except DATABASE_UNAVAILABLE:  # the check, or the action's own reads and writes
+                self.notify("Database unreachable", "nothing was changed; try again in a "
+                            "moment", error=True)  # fmt: skip
 
         return run
 
@@ -342,7 +349,8 @@ class LiveSession:
         except ValueError as exc:  # e.g. all three weights at zero
             self.status.content = f"**Cannot walk:** {exc}"
             self.table.content = ""
-            self.player.clear()  # the last episode is not these controls' any more
+            self.episodes.abandon()  # the last episode is not these controls' any more
+            self.player.clear()
             return
         self.last_change_at = time.perf_counter()
         self.status.content = "simulating…"
@@ -382,7 +390,9 @@ class LiveSession:
         # The learning panel and the landscape were the other patient's: what they hold
         # (Save as profile, Play best, Cancel) must not act on this one.
         self._unfollow()
-        self._landscape = None
+        with self._lock:
+            self._landscape = None
+            self._landscape_for = None  # one still being walked is the other patient's
         self.land_image.visible = False
         self.land_text.content = ""
         self._load_profile()
@@ -465,6 +475,7 @@ class LiveSession:
             return
         self._load_profile(self._version_labels[self.versions.value])
         self.rerun()
+        self._redraw_landscape_soon()  # the version's settings may not be the landscape's
 
     def _make_active(self) -> None:
         row, shown = self.patient_row(), self._shown_profile
@@ -631,15 +642,20 @@ class LiveSession:
                 "PI² learns the CoM-following goal's k and t from the sliders' values; the "
                 "fixed-step baseline takes no part in learning.",
             )
+        with self._lock:  # a second click before Start is disabled in the browser
+            if self._job_running or self._starting:
+                return
+            self._starting = True
         try:
             job = launch(self.ctx.db, self.ctx.jobs, self.user, spec, row.id)
+            self._follow(job.id)
         except QueueFull:
             self.notify("Queue full", "The job queue is full; try again later.", error=True)
-            return
         except SessionsError as exc:
             self.notify("Cannot start learning", str(exc), error=True)
-            return
-        self._follow(job.id)
+        finally:
+            with self._lock:
+                self._starting = False
 
     def _cancel_learning(self) -> None:
         # A waiting job is cancelled at once, and its end event says so.
@@ -666,7 +682,12 @@ class LiveSession:
         job = job_store.get_job(self.ctx.db, self.user, job_id)
         if job is None or row is None or job.patient_id != row.id:
             return
-        if self._job_running:  # the job shown goes on being shown (and cancellable) here
+        with self._lock:  # this tab's own job (being started or resumed here) is followed
+            own = job_id == self.job_id or self._starting
+            running = self._job_running
+        if own:
+            return
+        if running:  # the job shown goes on being shown (and cancellable) here
             self.notify(
                 "Another learning job",
                 f"job {job_id} was queued for {row.code} too (another tab or a script); "
@@ -692,11 +713,15 @@ class LiveSession:
             if self.ctx.jobs.active(job.id):
                 self._follow(job.id)
                 return
-        # None runs: the newest one a server stop interrupted can go on from here.
+        # None runs: the patient's newest job, if a server stop interrupted it, can go on
+        # from here (not an older one: the clinician has moved on since).
         stopped = job_store.list_jobs(
             self.ctx.db, self.user, status="interrupted", patient_id=row.id, history=False
         )
-        if stopped:
+        if stopped and not job_store.list_jobs(
+            self.ctx.db, self.user, patient_id=row.id, after_id=stopped[-1].id, limit=1,
+            history=False,
+        ):  # fmt: skip
             self._offer_resume(stopped[-1])
 
     def _offer_resume(self, job: Any) -> None:
@@ -714,16 +739,21 @@ class LiveSession:
         if job is None:
             return
         self.resume.visible = False
+        with self._lock:
+            self._starting = True
         try:
-            resumed = resume(self.ctx.db, self.ctx.jobs, job)
+            self._follow(resume(self.ctx.db, self.ctx.jobs, job).id)
         except QueueFull:
             self.notify("Queue full", "The job queue is full; try again later.", error=True)
             self._offer_resume(job)
-            return
         except SessionsError as exc:  # resumed elsewhere meanwhile, another science version
             self.notify("Not resumed", str(exc), error=True)
-            return
-        self._follow(resumed.id)
+        except BaseException:
+            self._offer_resume(job)  # e.g. the database went away: it can be tried again
+            raise
+        finally:
+            with self._lock:
+                self._starting = False
 
     def _follow(self, job_id: int) -> None:
         with self._lock:
@@ -760,13 +790,24 @@ class LiveSession:
         for plot in self.curves.values():
             plot.data = NO_CURVE
 
-    def _job_ended(self) -> None:
+    def _job_ended(self, job_id: int | None = None) -> bool:
+        """The followed job (``job_id``, if given) has ended; False if another is followed
+        by now (its panel is left alone)."""
         with self._lock:
+            if job_id is not None and job_id != self.job_id:
+                return False
             self._job_running = False
         self.cancel.disabled = True
         self.start.disabled = False
+        return True
 
     def _job_event(self, job_id: int, event: dict[str, Any]) -> None:
+        try:
+            self._show_job_event(job_id, event)
+        except Exception:  # the relay thread must live on to deliver the end
+            log.exception("showing an event of job %s failed", job_id)
+
+    def _show_job_event(self, job_id: int, event: dict[str, Any]) -> None:
         if self._closed or job_id != self.job_id:
             return
         if event["type"] == "update":
@@ -798,7 +839,8 @@ class LiveSession:
             )
         elif event["type"] == "end":
             status = event["status"]
-            self._job_ended()
+            if not self._job_ended(job_id):
+                return
             self.save.disabled = status != "succeeded"
             if status == "succeeded":
                 self.progress.value = 100.0
@@ -860,23 +902,36 @@ class LiveSession:
         except ValueError as exc:
             self.notify("Cannot compute", str(exc), error=True)
             return
+        asked = object()  # another patient chosen meanwhile: this one is no longer shown
+        with self._lock:
+            self._landscape_for = asked
         self.land_button.disabled = True
         self.land_progress.visible = True
         self.land_progress.value = 0.0
         n = len(spec.ks) * len(spec.ts)
         self.land_text.content = f"walking {n} episodes on the job runner…"
 
+        def current() -> bool:
+            with self._lock:
+                return self._landscape_for is asked
+
         def progress(done: int, total: int) -> None:
-            self.land_progress.value = 100.0 * done / total
-            self.land_text.content = f"walked {done}/{total} episodes…"
+            if current():
+                self.land_progress.value = 100.0 * done / total
+                self.land_text.content = f"walked {done}/{total} episodes…"
 
         def work() -> None:
             try:
-                self._landscape = self.ctx.landscapes.get(spec, progress)
+                landscape = self.ctx.landscapes.get(spec, progress)
+                with self._lock:
+                    if self._landscape_for is not asked:
+                        return
+                    self._landscape = landscape
                 self._redraw_landscape()
             except Exception as exc:
                 log.exception("landscape failed")
-                self.land_text.content = f"**The landscape failed:** {exc}"
+                if current():
+                    self.land_text.content = f"**The landscape failed:** {exc}"
             finally:
                 self.land_button.disabled = False
                 self.land_progress.visible = False
