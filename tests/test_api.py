@@ -163,6 +163,19 @@ def test_patient_crud_and_soft_delete(stack) -> None:
     assert r.status_code == 409 and r.json()["detail"] == f"patient {p['id']} is not deleted"
 
 
+def test_deleting_a_patient_stops_its_learning_jobs(stack) -> None:
+    _, c = stack
+    p = make_patient(c["alice"])
+    spec = {"patient_id": p["id"], **SMALL_JOB, "n_updates": 40}
+    running = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    waiting = c["alice"].post(f"{API}/jobs", json=spec).json()["id"]
+    wait_for(c["alice"], running, {"running"})
+    assert c["alice"].delete(f"{API}/patients/{p['id']}").status_code == 204
+    assert c["alice"].get(f"{API}/jobs/{waiting}").json()["status"] == "cancelled"  # at once
+    job = wait_for(c["alice"], running, {"cancelled"})  # after its update in progress
+    assert len(job["history"]) < 40
+
+
 def test_profiles_are_versioned_and_trajectory(stack) -> None:
     _, c = stack
     p = make_patient(c["alice"])

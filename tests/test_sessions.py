@@ -756,6 +756,23 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     ):
         profiles.save_job(db, alice, fell.id)
     assert profiles.get_active(db, alice, patient.id).id == saved.id
+    # A job cancelled after some updates saves its best evaluated gait so far; one with none
+    # has nothing to save.
+    stopped = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
+    with pytest.raises(Conflict, match=rf"job {stopped.id} is queued; only a job"):
+        profiles.save_job(db, alice, stopped.id)
+    jobs.set_status(db, stopped.id, "running")
+    history = []
+    for i, (theta, cost) in enumerate((([2.0, 0.1], 0.3), ([1.6, 0.12], 0.1), ([1.5, 0.1], 0.2))):
+        history.append({"index": i, "theta": theta, "evaluation": {"cost": cost, "m": 6}})
+        jobs.append_update(db, stopped.id, history[-1], {"history": history})
+    jobs.set_status(db, stopped.id, "cancelled")
+    kept = profiles.save_job(db, alice, stopped.id)
+    assert (kept.k, kept.t, kept.job_id) == (1.6, 0.12, stopped.id)  # the cheapest update
+    empty = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
+    jobs.set_status(db, empty.id, "cancelled")
+    with pytest.raises(Conflict, match="stopped after at least one update"):
+        profiles.save_job(db, alice, empty.id)
 
 
 # --- durability ---------------------------------------------------------------------------------

@@ -487,6 +487,8 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     assert job["status"] == "cancelled"
     assert 1 <= len(job["history"]) < 10
     assert page.get_by_role("button", name="Cancel").is_disabled()
+    # its best gait so far may still be kept
+    expect(page.get_by_role("button", name="Save as profile")).to_be_enabled()
     page.context.close()
 
 

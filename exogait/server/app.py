@@ -366,6 +366,16 @@ def create_app(
     async def delete_patient(patient_id: Id, st: StateDep, user: UserDep) -> Response:
         await run_in_threadpool(require_patient, st, user, patient_id)
         await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
+        # Its learning jobs stop (after the update in progress): their gait could not be
+        # saved for a deleted patient, and they would hold the runner for nothing.
+        for status in ("queued", "running"):
+            jobs = await run_in_threadpool(
+                lambda s=status: job_store.list_jobs(
+                    st.db, user, status=s, patient_id=patient_id, history=False
+                )
+            )
+            for job in jobs:
+                await run_in_threadpool(st.jobs.cancel, job.id)
         return Response(status_code=204)
 
     @api.post("/patients/{patient_id}/restore")

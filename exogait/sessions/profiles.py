@@ -270,7 +270,8 @@ def activate(db: Database, actor: User, patient_id: int, version: int) -> Profil
 
 
 def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -> Profile:
-    """The next profile version from a finished learning job: its final [k, t], slope, weights.
+    """The next profile version from a learning job: its learned [k, t] (the result of a
+    finished job, the best evaluated update of one cancelled or interrupted), slope, weights.
 
     ``NotFound`` if the actor may not see the job; ``Conflict`` unless it succeeded, was run
     for a patient, and its learned gait walked all its steps (a gait that fell is never made
@@ -280,11 +281,22 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
     job = jobs.get_job(db, actor, job_id)
     if job is None:
         raise NotFound(f"job {job_id} not found")
-    if job.status != "succeeded" or not job.result or job.patient_id is None:
-        raise Conflict(f"job {job_id} is {job.status}; only a finished job of a patient saves")
+    if job.patient_id is None:
+        raise Conflict(f"job {job_id} was run for no patient: there is no profile to save it to")
+    if job.status == "succeeded" and job.result:
+        best = job.result
+    elif job.status in ("cancelled", "interrupted") and job.history:
+        # Stopped early (a clinician who saw the curves settle): its best evaluated gait so
+        # far, by the rule of the result of a finished job (``Learner.result``).
+        best = min(job.history, key=lambda u: u["evaluation"]["cost"])
+    else:
+        raise Conflict(
+            f"job {job_id} is {job.status}; only a job of a patient that finished, or was "
+            "stopped after at least one update, saves"
+        )
     spec = LearnSpec.from_dict(job.spec)
-    k, t = job.result["theta"]
-    evaluation = job.result.get("evaluation") or {}
+    k, t = best["theta"]
+    evaluation = best.get("evaluation") or {}
     if evaluation.get("m", 0) < spec.n_steps:
         why = f" ({evaluation['fall']})" if evaluation.get("fall") else ""
         raise Conflict(

@@ -841,7 +841,11 @@ class LiveSession:
             status = event["status"]
             if not self._job_ended(job_id):
                 return
-            self.save.disabled = status != "succeeded"
+            with self._lock:
+                updated = any(e["type"] == "update" for e in self.job_events)
+            # A job stopped after some updates saves its best gait so far (``save_job``).
+            stopped = status in ("cancelled", "interrupted") and updated
+            self.save.disabled = not (status == "succeeded" or stopped)
             if status == "succeeded":
                 self.progress.value = 100.0
             detail = f" ({event['error']})" if event.get("error") else ""
