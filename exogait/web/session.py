@@ -285,12 +285,7 @@ class LiveSession:
 
         def run(_event: Any) -> None:
             try:
-                now = user_store.get_user(self.ctx.db, self.user.id)
-                if (
-                    now is None
-                    or now.revoked_at is not None
-                    or now.token_hash != self.user.token_hash
-                ):
+                if not self._still_signed_in():
                     self.notify("Signed out", "your API token was revoked or replaced: sign "
                                 "in again with your current token", error=True)  # fmt: skip
                     return
@@ -300,6 +295,11 @@ class LiveSession:
                             "moment", error=True)  # fmt: skip
 
         return run
+
+    def _still_signed_in(self) -> bool:
+        """Whether the tab's user still holds the token the tab signed in with."""
+        now = user_store.get_user(self.ctx.db, self.user.id)
+        return now is not None and now.revoked_at is None and now.token_hash == self.user.token_hash
 
     @staticmethod
     def _patient_label(p: Any) -> str:
@@ -678,8 +678,13 @@ class LiveSession:
         threading.Thread(target=self._maybe_follow, args=(job_id,), daemon=True).start()
 
     def _maybe_follow(self, job_id: int) -> None:
+        try:
+            if not self._still_signed_in():  # a revoked tab is shown nothing new
+                return
+            job = job_store.get_job(self.ctx.db, self.user, job_id)
+        except DATABASE_UNAVAILABLE:  # the job is followed on the next page open
+            return
         row = self.patient_row()
-        job = job_store.get_job(self.ctx.db, self.user, job_id)
         if job is None or row is None or job.patient_id != row.id:
             return
         with self._lock:  # this tab's own job (being started or resumed here) is followed
