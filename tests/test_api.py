@@ -831,3 +831,9 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
         f"{API}/patients", content=b"{not json", headers={"content-type": "application/json"}
     )
     assert r.status_code == 422
+    # a body past 1 MiB is refused unread
+    huge = b'{"code": "' + b"x" * (2 << 20) + b'", "mass_kg": 70, "height_m": 1.7}'
+    r = c["alice"].post(
+        f"{API}/patients", content=huge, headers={"content-type": "application/json"}
+    )
+    assert r.status_code == 413 and r.json()["detail"] == "the request body is over 1024 kB"

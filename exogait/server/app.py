@@ -71,6 +71,9 @@ EPISODE_TIMEOUT_S = 60.0
 KEEP_ALIVE_S = 15.0
 """An event stream sends a comment line after this long without an event."""
 RETRY_AFTER_S = 30
+MAX_BODY_BYTES = 1 << 20
+"""The largest request body (1 MiB; a profile or a job spec is under 2 kB): a larger one is
+refused before it is read, rather than parsed and then found invalid."""
 FIELD_FIRST = re.compile(r"^([a-z][a-z0-9_]*(?:\.[a-z0-9_]+)*) (?:must|is|has|needs)\b")
 """A storage-layer message that starts with the name of its field ("mass_kg must be ...")."""
 
@@ -214,6 +217,30 @@ AfterId = Annotated[
 Limit = Annotated[int | None, Query(ge=1, le=validate.MAX_LIST, description="at most this many")]
 
 
+class BodyLimit:
+    """ASGI middleware: 413 for a request whose Content-Length exceeds ``MAX_BODY_BYTES``.
+    (A chunked body has no length to check; FastAPI still reads it whole.)"""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] == "http":
+            length = dict(scope["headers"]).get(b"content-length", b"0")
+            too_big = not length.isdigit() or int(length) > MAX_BODY_BYTES
+            if too_big:
+                body = json.dumps(
+                    {"detail": f"the request body is over {MAX_BODY_BYTES // 1024} kB"}
+                ).encode()
+                await send({"type": "http.response.start", "status": 413, "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ]})  # fmt: skip
+                await send({"type": "http.response.body", "body": body})
+                return
+        await self.app(scope, receive, send)
+
+
 def create_app(
     db_url: str | None = None,
     workers: int | None = None,
@@ -245,6 +272,7 @@ def create_app(
         description="Adaptive uphill gait for a crutch-assisted lower-limb exoskeleton.",
         lifespan=lifespan,
     )
+    app.add_middleware(BodyLimit)
 
     def answer_with(status: int):
         async def handler(_: Request, exc: Exception) -> JSONResponse:
