@@ -479,13 +479,24 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     job_id = int(re.match(r"job (\d+)", job_text.inner_text()).group(1))
     start = page.get_by_role("button", name="Start learning")
     expect(start).to_be_disabled()  # a second job would leave this one without a page
+    # Another patient and back: the running job is followed again, each update shown once.
+    headers = {"Authorization": f"Bearer {live['tokens']['bob']}"}
+    r = httpx.post(f"{live['url']}{API}/patients", headers=headers,
+                   json={"code": "B002", "mass_kg": 80, "height_m": 1.8})  # fmt: skip
+    assert r.status_code == 201, r.text
+    page.get_by_role("button", name="Refresh patient list").click()
+    for code in ("B002", "B001"):
+        labelled(page, "Patient").click()
+        page.get_by_role("option", name=re.compile(f"^{code} ")).click()
+    expect(job_text).to_contain_text(re.compile(rf"^job {job_id}: update"), timeout=SLOW_MS)
     page.get_by_role("button", name="Cancel").click()
     expect(job_text).to_contain_text("cancelled", timeout=SLOW_MS)
     expect(start).to_be_enabled()
-    headers = {"Authorization": f"Bearer {live['tokens']['bob']}"}
     job = httpx.get(f"{live['url']}{API}/jobs/{job_id}", headers=headers).json()
     assert job["status"] == "cancelled"
-    assert 1 <= len(job["history"]) < 10
+    assert 1 <= len(job["history"]) < 25
+    x = list(range(len(job["history"])))
+    assert [c["n"] for c in drawn_curves(page)] == [len(x)] * 4
     assert page.get_by_role("button", name="Cancel").is_disabled()
     # its best gait so far may still be kept
     expect(page.get_by_role("button", name="Save as profile")).to_be_enabled()

@@ -3,8 +3,10 @@ the cost landscape on the real job runner."""
 
 from __future__ import annotations
 
+import re
 import threading
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.scene import Pose, _convex_hull
+from exogait.web.session import typed_number
 
 SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
 
@@ -238,3 +241,33 @@ def test_proxy_answers_503_when_the_live_view_is_unreachable(tmp_path) -> None:
         assert response.text == "the live view is not reachable"
     finally:
         server.close()
+
+
+@pytest.mark.parametrize(
+    ("typed", "integer", "expected"),
+    [
+        (" 7 ", True, 7),
+        ("0.5", False, 0.5),
+        ("1e-2", False, 0.01),
+        ("", False, "rollouts K: give a number"),
+        ("abc", False, "rollouts K: 'abc' is not a number"),
+        ("1_0", True, "rollouts K: '1_0' is not a number"),  # float() would read 10
+        ("\u0663", True, "is not a number"),  # an Arabic-Indic 3
+        ("2.0", True, "rollouts K must be a whole number, got 2.0"),  # as the REST API
+        ("1e400", False, "rollouts K must be finite"),
+        ("11", True, "rollouts K must be in [2, 10], got 11"),
+    ],
+)
+def test_a_typed_number_is_a_plain_number_in_range(typed: str, integer: bool, expected) -> None:
+    box = SimpleNamespace(value=typed)  # what a viser text box holds
+    if isinstance(expected, str):
+        with pytest.raises(ValueError, match=re.escape(expected)):
+            typed_number(box, "rollouts K", 2, 10, integer=integer)
+    else:
+        assert typed_number(box, "rollouts K", 0, 10, integer=integer) == expected
+
+
+def test_a_bound_left_open_says_so() -> None:
+    for typed in ("0", "-1"):
+        with pytest.raises(ValueError, match=re.escape(f"lambda must be in (0, 10], got {typed}")):
+            typed_number(SimpleNamespace(value=typed), "lambda", 0.0, 10.0, low_open=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -110,8 +111,18 @@ def episode_summary(result: EpisodeResult) -> str:
     )
 
 
+WHOLE = re.compile(r"[+-]?[0-9]+")
+DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
 def typed_number(
-    handle: Any, label: str, low: float, high: float, *, integer: bool = False
+    handle: Any,
+    label: str,
+    low: float,
+    high: float,
+    *,
+    integer: bool = False,
+    low_open: bool = False,
 ) -> float:
     """The number typed in the text box ``handle``, within [low, high]; ``ValueError`` naming
     the box otherwise. Text boxes, not number inputs: a number input clamps what is typed to
@@ -120,13 +131,15 @@ def typed_number(
     text = str(handle.value).strip()
     if not text:
         raise ValueError(f"{label}: give a number")
-    try:
-        x = float(text)
-    except ValueError:
-        raise ValueError(f"{label}: {text!r} is not a number") from None
-    if integer and not (math.isfinite(x) and x == int(x)):
-        raise ValueError(f"{label} must be a whole number, got {text}")
-    return in_range(label, int(x) if integer else x, low, high)
+    # Plain ASCII decimals only: Python's float() also takes "1_0" and other scripts' digits.
+    if not (WHOLE if integer else DECIMAL).fullmatch(text):
+        if integer and DECIMAL.fullmatch(text):
+            raise ValueError(f"{label} must be a whole number, got {text}")
+        raise ValueError(f"{label}: {text!r} is not a number")
+    x = int(text) if integer else float(text)
+    if low_open and x <= low:
+        raise ValueError(f"{label} must be in ({low:g}, {high:g}], got {text}")
+    return in_range(label, x, low, high)
 
 
 def _ranged(handle: Any) -> bool:
@@ -155,6 +168,7 @@ class LiveSession:
         self._loading_profile = False
         self._job_running = False
         self._starting = False  # a job being launched or resumed by this tab
+        self._watch: object | None = None  # the current following of a job (``_follow``)
         self._landscape_for: object | None = None  # the request a landscape shown answers
         self._resumable: Any = None  # an interrupted job of the patient, offered to resume
         self._redrawing = self._redraw_again = False
@@ -395,6 +409,8 @@ class LiveSession:
             self._landscape_for = None  # one still being walked is the other patient's
         self.land_image.visible = False
         self.land_text.content = ""
+        self.land_button.disabled = False
+        self.land_progress.visible = False
         self._load_profile()
         self._follow_active_job()
         self.rerun()
@@ -602,9 +618,7 @@ class LiveSession:
                 f"a learning job walks at most {MAX_EPISODE_STEPS} steps per episode; "
                 f"set steps N to {MAX_EPISODE_STEPS} or fewer"
             )
-        lam = typed_number(self.lam, "lambda", 0.0, MAX_LAMBDA)
-        if lam <= 0.0:
-            raise ValueError(f"lambda must be > 0 (PI²'s temperature), got {lam:g}")
+        lam = typed_number(self.lam, "lambda", 0.0, MAX_LAMBDA, low_open=True)
         return LearnSpec(
             k0=spec.k,
             t0=spec.t,
@@ -768,10 +782,13 @@ class LiveSession:
             self.job_events = []
             self._job_running = True
             self._resumable = None
+            # This following's own: a relay of an earlier following of the same job (the
+            # patient chosen away and back) replays every event, and must show none.
+            watch = self._watch = object()
         self.resume.visible = False
         self.job_text.content = f"job {job_id}: queued"
         self._reset_job_panel(running=True)
-        if not self.ctx.jobs.watch(job_id, lambda e: self._job_event(job_id, e)):
+        if not self.ctx.jobs.watch(job_id, lambda e: self._job_event(watch, job_id, e)):
             self.job_text.content = f"job {job_id}: already finished"
             self._job_ended()
 
@@ -782,6 +799,7 @@ class LiveSession:
             self.job_events = []
             self._job_running = False
             self._resumable = None
+            self._watch = None
         self.resume.visible = False
         self.job_text.content = "no learning job"
         self._reset_job_panel(running=False)
@@ -806,14 +824,18 @@ class LiveSession:
         self.start.disabled = False
         return True
 
-    def _job_event(self, job_id: int, event: dict[str, Any]) -> None:
+    def _job_event(self, watch: object, job_id: int, event: dict[str, Any]) -> None:
+        with self._lock:
+            current = watch is self._watch
+        if not current or self._closed:
+            return
         try:
             self._show_job_event(job_id, event)
         except Exception:  # the relay thread must live on to deliver the end
             log.exception("showing an event of job %s failed", job_id)
 
     def _show_job_event(self, job_id: int, event: dict[str, Any]) -> None:
-        if self._closed or job_id != self.job_id:
+        if job_id != self.job_id:
             return
         if event["type"] == "update":
             with self._lock:
@@ -942,8 +964,9 @@ class LiveSession:
                 if current():
                     self.land_text.content = f"**The landscape failed:** {exc}"
             finally:
-                self.land_button.disabled = False
-                self.land_progress.visible = False
+                if current():  # (a newer request, for another patient, may be walking)
+                    self.land_button.disabled = False
+                    self.land_progress.visible = False
 
         threading.Thread(target=work, name="exogait-landscape", daemon=True).start()
 
