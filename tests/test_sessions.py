@@ -901,6 +901,8 @@ def test_bad_input_raises_clear_errors(db: Database) -> None:
         users.create_user(db, "carol", "nurse")
     with pytest.raises(Conflict, match="'alice' already exists"):
         users.create_user(db, "alice", "admin")
+    with pytest.raises(Conflict, match="a user named 'Alice' already exists \\(as 'alice'\\)"):
+        users.create_user(db, "Alice", "clinician")  # one person typed twice, or a trap
     with pytest.raises(Invalid, match="name must be"):
         users.create_user(db, " ", "clinician")
     assert [u.name for u in users.list_users(db)] == ["alice", "bob", "root"]

@@ -508,11 +508,11 @@ def test_a_job_started_over_rest_shows_up_live(live: dict, browser: Browser) -> 
     wait_for_episode(page)
     r = httpx.post(
         f"{live['url']}{API}/jobs",
-        json={
+        json={  # Table 2's backward step: its one update learns no gait that walks
             "patient_id": live["patients"]["alice"],
-            "k0": 2.0,
-            "t0": 0.1,
-            "slope_deg": 6.0,
+            "k0": 1.23,
+            "t0": -0.2,
+            "slope_deg": 12.0,
             "n_steps": 1,
             "n_rollouts": 2,
             "n_updates": 1,
@@ -524,6 +524,9 @@ def test_a_job_started_over_rest_shows_up_live(live: dict, browser: Browser) -> 
     expect(page.get_by_text(re.compile(rf"^job {job_id}: .*succeeded"))).to_be_visible(
         timeout=SLOW_MS
     )
+    fell = re.compile(rf"^job {job_id}: .*its best gait fell: nothing to save")
+    expect(page.get_by_text(fell)).to_be_visible(timeout=SLOW_MS)
+    expect(page.get_by_role("button", name="Save as profile")).to_be_disabled()
     page.context.close()
 
 

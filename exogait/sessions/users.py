@@ -12,7 +12,7 @@ import hashlib
 import hmac
 import secrets
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 
 from exogait.sessions import validate
@@ -39,8 +39,11 @@ def create_user(db: Database, name: str, role: str) -> tuple[User, str]:
     token = new_token()
     try:
         with db.write() as session:
-            if session.scalar(select(User.id).where(User.name == name)) is not None:
-                raise Conflict(f"a user named {name!r} already exists")
+            # Case aside too: "Alice" beside "alice" is one person typed twice, or a trap.
+            taken = session.scalar(select(User.name).where(func.lower(User.name) == name.lower()))
+            if taken is not None:
+                same = "" if taken == name else f" (as {taken!r})"
+                raise Conflict(f"a user named {name!r} already exists{same}")
             user = User(name=name, role=role, token_hash=hash_token(token), created_at=utcnow())
             session.add(user)
     except IntegrityError:  # a concurrent create_user of the same name

@@ -869,10 +869,13 @@ class LiveSession:
             if not self._job_ended(job_id):
                 return
             with self._lock:
-                updated = any(e["type"] == "update" for e in self.job_events)
-            # A job stopped after some updates saves its best gait so far (``save_job``).
-            stopped = status in ("cancelled", "interrupted") and updated
-            self.save.disabled = not (status == "succeeded" or stopped)
+                updates = [e for e in self.job_events if e["type"] == "update"]
+            # The best evaluated gait is what saves (a stopped job's best so far), unless
+            # it fell (``save_job`` refuses it).
+            best = min(updates, key=lambda e: e["cost"]) if updates else None
+            walked = best is not None and best["m"] >= best["n_steps"]
+            ended = status in ("succeeded", "cancelled", "interrupted")
+            self.save.disabled = not (ended and walked)
             if status == "succeeded":
                 self.progress.value = 100.0
             detail = f" ({event['error']})" if event.get("error") else ""
@@ -883,6 +886,8 @@ class LiveSession:
                     f", learned [k, t] = [{k:.3f}, {t:.3f}] (update {result['update']}, "
                     f"cost {result['evaluation']['cost']:.4f})"
                 )
+            if ended and best is not None and not walked:
+                detail += "; its best gait fell: nothing to save"
             self.job_text.content = f"job {job_id}: {status}{detail}"
 
     def best_theta(self) -> tuple[float, float] | None:
