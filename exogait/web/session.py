@@ -868,11 +868,9 @@ class LiveSession:
             status = event["status"]
             if not self._job_ended(job_id):
                 return
-            with self._lock:
-                updates = [e for e in self.job_events if e["type"] == "update"]
             # The best evaluated gait is what saves (a stopped job's best so far), unless
             # it fell (``save_job`` refuses it).
-            best = min(updates, key=lambda e: e["cost"]) if updates else None
+            best = self._best_update()
             walked = best is not None and best["m"] >= best["n_steps"]
             ended = status in ("succeeded", "cancelled", "interrupted")
             self.save.disabled = not (ended and walked)
@@ -890,13 +888,17 @@ class LiveSession:
                 detail += "; its best gait fell: nothing to save"
             self.job_text.content = f"job {job_id}: {status}{detail}"
 
-    def best_theta(self) -> tuple[float, float] | None:
-        """The evaluated [k, t] with the lowest cost so far in the followed job."""
+    def _best_update(self) -> dict[str, Any] | None:
+        """The followed job's update event whose evaluation cost least so far."""
         with self._lock:
             updates = [e for e in self.job_events if e["type"] == "update"]
-        if not updates:
+        return min(updates, key=lambda e: e["cost"]) if updates else None
+
+    def best_theta(self) -> tuple[float, float] | None:
+        """The evaluated [k, t] with the lowest cost so far in the followed job."""
+        best = self._best_update()
+        if best is None:
             return None
-        best = min(updates, key=lambda e: e["cost"])
         return float(best["theta"][0]), float(best["theta"][1])
 
     def _play_best(self) -> None:
