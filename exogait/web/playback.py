@@ -180,6 +180,10 @@ class Player:
             return track, track.frame_at(t)
 
     def _run(self) -> None:
+        # A full period's pause after each frame, not a fixed schedule: the pause is what
+        # backs off when the cores are busy. Measured (Dec 2026, 5 websocket clients): a
+        # fixed 50 Hz schedule sends one client 49 poses a second instead of 44, but five
+        # only 24-33 each instead of 34-37: the players then leave viser's sender no time.
         while not self._stop.wait(FRAME_PERIOD_S):
             due = self._due()
             if due is None:
