@@ -137,6 +137,13 @@ def test_episode_table_and_json() -> None:
         (["--fixed-step", "0.12", "--t", "0.13"], "--t"),
         (["--seed", "3"], "--seed"),
         (["--seed", "3", "--crutch-jitter", "0"], "--seed"),
+        (["--runs", "3"], "--runs"),
+        (["--runs", "0", "--crutch-jitter", "0.002"], "--runs"),
+        (["--runs", "101", "--crutch-jitter", "0.002"], "--runs"),
+        (["--workers", "1"], "--workers"),
+        (["--runs", "2", "--crutch-jitter", "0.002", "--workers", "0"], "--workers"),
+        (["--runs", "2", "--crutch-jitter", "0.002", "--json", "--with-motion"], "--with-motion"),
+        (["--runs", "2", "--crutch-jitter", "0.002", "--seed", str(2**31 - 1)], "--seed"),
     ],
 )
 def test_episode_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:
@@ -373,6 +380,33 @@ def test_episode_options_that_change_something_are_taken() -> None:
     assert walks[0]["steps"][0]["crutch_load_n"] != walks[1]["steps"][0]["crutch_load_n"]
     out = run("episode", "--steps", "1", "--fixed-step", "0.6", "--json")  # the bound itself
     assert out.returncode == 0, out.stderr
+
+
+def test_episode_runs_walk_the_gait_once_per_jitter_seed_and_count_the_whole_walks() -> None:
+    """``--runs`` is the single episode of each seed, walked on two workers; the count is of
+    the runs that walked all N steps. (This learned gait, [1.894, 0.038] on 12 degrees, sits
+    at the edge of a fall: with 2 mm of jitter some of these seeds fall, some walk.)"""
+    gait = ("--k", "1.894", "--t", "0.038", "--steps", "6", "--crutch-jitter", "0.002")
+    out = run("episode", *gait, "--runs", "3", "--seed", "3", "--workers", "2", "--json")
+    assert out.returncode == 0, out.stderr
+    data = strict_json(out.stdout)
+    assert [r["seed"] for r in data["runs"]] == [3, 4, 5] and data["n_runs"] == 3
+    for r in data["runs"]:
+        single = strict_json(run("episode", *gait, "--seed", str(r["seed"]), "--json").stdout)
+        assert {k: v for k, v in r.items() if k != "seed"} == {
+            k: v for k, v in single.items() if k != "stamp"
+        }
+    walked = sum(r["m"] == 6 for r in data["runs"])
+    assert data["walked_all_steps"] == walked
+    table = run("episode", *gait, "--runs", "3", "--seed", "3")
+    assert table.returncode == 0, table.stderr
+    lines = table.stdout.strip().splitlines()
+    assert [line.split()[:2] for line in lines[1:4]] == [
+        [str(r["seed"]), f"{r['m']}/6"] for r in data["runs"]
+    ]
+    assert lines[-1] == (
+        f"walked all 6 steps in {walked} of 3 runs (crutch jitter 0.002 m SD, seeds 3-5)"
+    )
 
 
 def test_users_token_list_and_revoke(tmp_path: Path) -> None:

@@ -25,6 +25,7 @@ from exogait.models.limits import (
     MAX_EPISODE_STEPS,
     MAX_FIXED_STEP_M,
     MAX_LAMBDA,
+    MAX_RUNS,
     MAX_SEED,
     MAX_SIGMA,
     MAX_UPDATES,
@@ -38,7 +39,7 @@ from exogait.server.outputs import replacing
 from exogait.stamp import science_stamp
 
 if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
-    from exogait.models.episode import EpisodeResult
+    from exogait.models.episode import EpisodeResult, EpisodeSpec
     from exogait.models.learning import Learner
     from exogait.sessions import Database
 
@@ -337,6 +338,15 @@ def episode(
             help=f"Pilot's crutch placement jitter, m (SD), up to {MAX_CRUTCH_JITTER_M}.",
         ),
     ] = 0.0,
+    runs: Annotated[
+        int,
+        typer.Option(
+            "--runs",
+            help=f"Walk the gait this many times, 1-{MAX_RUNS}, with the jitter seeded --seed, "
+            "--seed + 1, ... (needs --crutch-jitter): how often it walks all N steps.",
+        ),
+    ] = 1,
+    workers: Workers = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print every metric as JSON.")] = False,
     with_motion: Annotated[
         bool, typer.Option("--with-motion", help="With --json: include the recorded motion.")
@@ -344,9 +354,11 @@ def episode(
 ) -> None:
     """Walk one episode by physics; print its metrics and cost.
 
-    Per step and for the episode, with the cost of eq. (7). An option that would change
-    nothing is an error: --k or --t with --fixed-step, --with-motion without --json, --seed
-    without --crutch-jitter.
+    Per step and for the episode, with the cost of eq. (7). With --runs, the same gait under
+    crutch jitter several times: a line per run and how many walked all N steps. An option
+    that would change nothing is an error: --k or --t with --fixed-step, --with-motion without
+    --json, --seed without --crutch-jitter, --runs without --crutch-jitter, --workers without
+    --runs.
     """
     if fixed_step is not None:
         for option in ("k", "t"):
@@ -356,12 +368,22 @@ def episode(
         fail("--with-motion: the motion is printed only with --json")
     if given(ctx, "seed") and crutch_jitter == 0.0:
         fail("--seed: it seeds the crutch-placement jitter, which is off without --crutch-jitter")
+    within("--runs", runs, 1, MAX_RUNS)
+    if runs > 1 and crutch_jitter == 0.0:
+        fail("--runs: without --crutch-jitter every run walks the same episode")
+    if runs > 1 and with_motion:
+        fail("--with-motion: the motion is printed for a single run only, not with --runs")
+    if workers is not None and runs == 1:
+        fail("--workers: one episode walks on one core; give --runs to walk several")
+    check_workers(workers)
     check_kt(k, t)
     within("--steps", steps, 1, MAX_EPISODE_STEPS)
     if fixed_step is not None:
         within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
     within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
     within("--seed", seed, 0, MAX_SEED)
+    if seed + runs - 1 > MAX_SEED:
+        fail(f"--seed: the runs' seeds go up to --seed + --runs - 1, at most {MAX_SEED}")
     from exogait.models.episode import EpisodeSpec, run_episode
 
     try:
@@ -380,6 +402,9 @@ def episode(
         )
     except ValueError as exc:
         fail_on(exc)
+    if runs > 1:
+        walk_runs(spec, runs, workers, as_json)
+        return
     result = run_episode(spec)
     if as_json:
         out = {**result.metrics(), "stamp": science_stamp()}
@@ -393,6 +418,46 @@ def episode(
         typer.echo(json_text(out))
     else:
         print_episode(result)
+
+
+def walk_runs(spec: EpisodeSpec, runs: int, workers: int | None, as_json: bool) -> None:
+    """``exogait episode --runs``: the gait of ``spec`` under crutch jitter seeded ``spec.seed``
+    to ``spec.seed + runs - 1``; a line per run (or JSON) and how many walked all N steps."""
+    import dataclasses
+    import sys
+
+    from exogait.server.runner import EpisodePool
+
+    specs = [dataclasses.replace(spec, seed=spec.seed + i) for i in range(runs)]
+    with interruptible(lambda: "no result"), EpisodePool(workers) as pool:
+        if not as_json and sys.stderr.isatty():
+            typer.echo(f"walking {runs} runs on {pool.workers} worker(s)...", err=True)
+        results = pool.walk(specs)
+    walked = sum(r.m == spec.n_steps for r in results)
+    if as_json:
+        typer.echo(
+            json_text(
+                {
+                    "runs": [
+                        {"seed": s.seed, **r.metrics()} for s, r in zip(specs, results, strict=True)
+                    ],
+                    "n_runs": runs,
+                    "walked_all_steps": walked,
+                    "stamp": science_stamp(),
+                }
+            )
+        )
+        return
+    typer.echo(f"{'seed':>10} {'m':>6} {'cost R':>8} {'crutch N':>9} {'advance m':>9}  stopped by")
+    for s, r in zip(specs, results, strict=True):
+        typer.echo(
+            f"{s.seed:>10} {f'{r.m}/{spec.n_steps}':>6} {r.cost:>8.4f} "
+            f"{r.mean_crutch_load_n:>9.1f} {r.trunk_advance_m:>9.2f}  {r.fall or '-'}"
+        )
+    typer.echo(
+        f"walked all {spec.n_steps} steps in {walked} of {runs} runs "
+        f"(crutch jitter {spec.crutch_jitter_m:g} m SD, seeds {spec.seed}-{spec.seed + runs - 1})"
+    )
 
 
 def parse_pair(option: str, text: str) -> tuple[float, float]:
