@@ -25,7 +25,6 @@ from exogait.models.limits import (
     MAX_EPISODE_STEPS,
     MAX_FIXED_STEP_M,
     MAX_LAMBDA,
-    MAX_RUNS,
     MAX_SEED,
     MAX_SIGMA,
     MAX_UPDATES,
@@ -58,6 +57,11 @@ bench_app = typer.Typer(
     no_args_is_help=True,
 )
 app.add_typer(bench_app, name="bench")
+
+MAX_RUNS = 100
+"""Most runs of ``episode --runs``: enough to tell 1 in 20 from 1 in 10 falling; more belongs
+in a script. (A limit of this command, not of the science: ``models/limits.py`` is part of
+the science stamp.)"""
 
 # Argument names of the science layer and the options that set them, for error messages.
 OPTION_OF = {
