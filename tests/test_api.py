@@ -201,6 +201,18 @@ def test_deleting_a_patient_stops_its_learning_jobs(stack) -> None:
     assert c["alice"].get(f"{API}/jobs/{waiting}").json()["status"] == "cancelled"  # at once
     job = wait_for(c["alice"], running, {"cancelled"})  # after its update in progress
     assert len(job["history"]) < 40
+    # Neither resumes while the patient is deleted (as no new job starts for it)...
+    for job_id in (running, waiting):
+        r = c["alice"].post(f"{API}/jobs/{job_id}/resume")
+        assert r.status_code == 404 and r.json()["detail"].startswith(
+            f"patient {p['id']} was deleted"
+        ), r.text
+        assert c["alice"].get(f"{API}/jobs/{job_id}").json()["status"] == "cancelled"
+    # ...and once it is restored, they do.
+    assert c["alice"].post(f"{API}/patients/{p['id']}/restore").status_code == 200
+    r = c["alice"].post(f"{API}/jobs/{waiting}/resume")
+    assert r.status_code == 202, r.text
+    assert c["alice"].post(f"{API}/jobs/{waiting}/cancel").status_code in (200, 202)
 
 
 def test_profiles_are_versioned_and_trajectory(stack) -> None:

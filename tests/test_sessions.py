@@ -692,6 +692,22 @@ def test_job_status_transitions(db: Database) -> None:
             jobs.list_jobs(db, alice, **bad)
 
 
+def test_a_deleted_patients_job_does_not_resume_until_the_patient_is_restored(
+    db: Database,
+) -> None:
+    alice, _, _ = three_users(db)
+    patient = new_patient(db, alice)
+    job = jobs.create_job(db, alice, LearnSpec(), patient_id=patient.id)
+    jobs.set_status(db, job.id, "running")
+    jobs.set_status(db, job.id, "cancelled")  # as deleting the patient cancels it
+    patients.delete_patient(db, alice, patient.id)
+    with pytest.raises(NotFound, match=f"patient {patient.id} was deleted"):
+        jobs.set_status(db, job.id, "queued")
+    assert jobs.load_job(db, job.id).status == "cancelled"  # left as it was
+    patients.restore_patient(db, alice, patient.id)
+    assert jobs.set_status(db, job.id, "queued").status == "queued"
+
+
 def test_a_job_listing_reads_no_checkpoint_and_no_history_unless_asked(db: Database) -> None:
     alice, _, _ = three_users(db)
     job = jobs.create_job(db, alice, LearnSpec(n_updates=3, seed=7))

@@ -13,7 +13,8 @@ Status transitions (anything else raises ``Conflict``)::
 ``running`` sets ``started_at``; a final status (succeeded, failed, cancelled, interrupted)
 sets ``finished_at``; ``queued`` clears ``finished_at``, ``error`` and ``result``.
 ``succeeded`` needs a ``result``, ``failed`` an ``error``. A job resumes only under the
-``stamp`` it was made with (``exogait.stamp``), unless it has no update yet.
+``stamp`` it was made with (``exogait.stamp``), unless it has no update yet, and not while its
+patient is deleted (``NotFound``, as for a new job of that patient).
 
 ``append_update`` adds one update record to ``history`` and replaces ``checkpoint`` in one
 transaction, only while the job is ``running``: history and checkpoint never disagree, even
@@ -38,7 +39,7 @@ from exogait.models.learning import LearnSpec
 from exogait.sessions import patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
-from exogait.sessions.tables import JOB_KINDS, JOB_STATUSES, Job, User, utcnow
+from exogait.sessions.tables import JOB_KINDS, JOB_STATUSES, Job, Patient, User, utcnow
 from exogait.stamp import made_by, science_stamp
 
 TRANSITIONS: dict[str, tuple[str, ...]] = {
@@ -173,6 +174,17 @@ def set_status(
         if status not in TRANSITIONS[job.status]:
             allowed = ", ".join(TRANSITIONS[job.status]) or "nothing (it is final)"
             raise Conflict(f"job {job_id} is {job.status}: it can become {allowed}, not {status}")
+        if status == "queued" and job.patient_id is not None:
+            # Locked: a delete of the patient commits before this resume or after it, and
+            # one after it cancels the job again (as it cancels every job it finds queued).
+            patient = session.scalar(
+                select(Patient).where(Patient.id == job.patient_id).with_for_update()
+            )
+            if patient is not None and patient.deleted:
+                raise NotFound(
+                    f"patient {job.patient_id} was deleted: its jobs do not resume "
+                    "(restore the patient first)"
+                )
         if status == "queued" and job.stamp != science_stamp():
             if job.history:
                 raise Conflict(
