@@ -464,6 +464,8 @@ def test_an_admin_hands_a_patient_to_another_clinician(db: Database) -> None:
     assert patients.get_patient(db, alice, patient.id).notes == "left hemiparesis"  # all or none
     with pytest.raises(NotFound, match="no user 999"):
         patients.update_patient(db, root, patient.id, owner_id=999)
+    # The new code is checked against the new clinician's codes, not the old one's.
+    new_patient(db, alice, code="P-002")
     moved = patients.update_patient(db, root, patient.id, owner_id=bob.id, code="P-002")
     assert (moved.owner_id, moved.code) == (bob.id, "P-002")
     assert patients.get_patient(db, alice, patient.id) is None  # hers no more

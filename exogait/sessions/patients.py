@@ -260,18 +260,21 @@ def update_patient(
                 session, owner, fields["code"], other_than=patient.id
             ):
                 raise _duplicate(fields["code"])
+            previous_owner = patient.owner_id
+            # Code and owner change together: flushed apart (the updates below flush what is
+            # set before them), the new code would meet the old owner's codes.
             for name in changed:
                 setattr(patient, name, fields[name])
-            if owner != patient.owner_id:
+            patient.owner_id = owner
+            if owner != previous_owner:
                 # What the old clinician ran for the patient goes with it (what an admin ran
                 # stays the admin's): they no longer see the patient, nor its jobs' bodies.
                 for table in (Job, Episode):
                     session.execute(
                         update(table)
-                        .where(table.patient_id == patient.id, table.owner_id == patient.owner_id)
+                        .where(table.patient_id == patient.id, table.owner_id == previous_owner)
                         .values(owner_id=owner)
                     )
-            patient.owner_id = owner
             session.flush()
             audit.record(session, actor, "patient", patient.id, "update", old, new)
     except IntegrityError:  # a concurrent create or change took the code meanwhile
