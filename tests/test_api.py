@@ -231,7 +231,7 @@ def test_profiles_are_versioned_and_trajectory(stack) -> None:
     traj = c["alice"].get(f"{API}/profiles/{v1['id']}/trajectory", params={"format": "json"})
     assert traj.status_code == 200, traj.text
     data = traj.json()
-    assert data["rate_hz"] == 100 and data["stable"]
+    assert data["rate_hz"] == 100 and data["stable"] and data["stamp"] == science_stamp()
     assert len(data["hip_r"]) == len(data["t"]) > 300
     # Walked on the server's workers: the cycle walked here, bit for bit.
     here = gait_cycle(EpisodeSpec(k=1.53, t=0.13, slope_deg=6, patient=Patient(75, 1.75)))

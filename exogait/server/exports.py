@@ -14,6 +14,7 @@ from typing import Any
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.patient import Patient as Body
 from exogait.models.trajectory import JOINTS, GaitCycle, cycle_spec, gait_cycle_of
+from exogait.stamp import science_stamp
 
 CSV_HEADER = ("t_s", *(f"{j}_rad" for j in JOINTS))
 
@@ -61,8 +62,11 @@ def cycle_csv(cycle: GaitCycle) -> str:
 
 
 def cycle_json(cycle: GaitCycle, profile_id: int) -> dict[str, Any]:
+    """The cycle as the REST API's JSON, with the stamp of the software that walked it (the
+    file drives an exoskeleton: where it came from travels with it)."""
     return {
         "profile_id": profile_id,
+        "stamp": science_stamp(),
         "rate_hz": cycle.rate_hz,
         "stable": cycle.stable,
         "unit": "rad",
