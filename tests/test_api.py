@@ -926,6 +926,7 @@ BAD_REQUESTS = [
         "weights.w1",
     ),
     ("post", "/episodes", {"k": "inf"}, "k"),
+    ("post", "/episodes", {"weights": {"w1": 1}}, "weights.w2"),  # all three or none
     ("post", "/episodes", {"n_steps": 0}, "n_steps"),
     ("post", "/episodes", {"cost_form": "raw"}, "cost_form"),
     # strict types: a boolean is not a count, a string not a number, 6.0 not an integer

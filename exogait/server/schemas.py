@@ -60,12 +60,16 @@ ProfileSteps = Annotated[
 ]
 
 
-class Weights(Strict):
-    """Weights of eq. (7): falls, crutch load, trunk pitch variance."""
+Weight = Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)]
 
-    w1: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] = 1 / 3
-    w2: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] = 1 / 3
-    w3: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] = 1 / 3
+
+class Weights(Strict):
+    """Weights of eq. (7): falls, crutch load, trunk pitch variance; all three or none (the
+    default, a third each): one given alone would leave the other two silently a third."""
+
+    w1: Weight
+    w2: Weight
+    w3: Weight
 
     @model_validator(mode="after")
     def _not_all_zero(self) -> Weights:
@@ -143,7 +147,7 @@ class ProfileCreate(Strict):
     k: K
     t: T
     slope_deg: Slope
-    weights: Weights = Weights()
+    weights: Weights = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
     gait: GaitSettings = GaitSettings()
     activate: bool = True
 
@@ -183,7 +187,7 @@ class EpisodeRequest(Strict):
     slope_deg: Slope = 12.0
     n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
     fixed_step_m: Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)] | None = None
-    weights: Weights = Weights()
+    weights: Weights = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
     cost_form: Literal["normalised", "paper"] = "normalised"
 
 
@@ -201,7 +205,7 @@ class JobCreate(Strict):
         Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
     ] = [0.25, 0.09]
     lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
-    weights: Weights = Weights()
+    weights: Weights = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
 
 
