@@ -871,7 +871,7 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     # A job cancelled after some updates saves its best evaluated gait so far; one with none
     # has nothing to save.
     stopped = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
-    with pytest.raises(Conflict, match=rf"job {stopped.id} is queued; only a job"):
+    with pytest.raises(Conflict, match=rf"job {stopped.id} is queued: its gait saves once it"):
         profiles.save_job(db, alice, stopped.id)
     jobs.set_status(db, stopped.id, "running")
     history = []
@@ -883,7 +883,7 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     assert (kept.k, kept.t, kept.job_id) == (1.6, 0.12, stopped.id)  # the cheapest update
     empty = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
     jobs.set_status(db, empty.id, "cancelled")
-    with pytest.raises(Conflict, match="stopped after at least one update"):
+    with pytest.raises(Conflict, match="cancelled or interrupted with at least one update done"):
         profiles.save_job(db, alice, empty.id)
 
 

@@ -114,7 +114,8 @@ def resume(db: Database, queue: JobQueue, job: Job) -> Job:
     """
     job = job_store.load_job(db, job.id)  # as it is now (the caller's copy may be old)
     if job.status not in RESUMABLE:
-        raise Conflict(f"job {job.id} is {job.status}; nothing to resume")
+        state = "has succeeded" if job.status == "succeeded" else f"is {job.status}"
+        raise Conflict(f"job {job.id} {state}; nothing to resume")
     if queue.stopping:
         raise Stopped()
     if queue.queued() >= queue.maxsize:

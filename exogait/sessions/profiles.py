@@ -291,8 +291,8 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
         best = min(job.history, key=lambda u: u["evaluation"]["cost"])
     else:
         raise Conflict(
-            f"job {job_id} is {job.status}; only a job of a patient that finished, or was "
-            "stopped after at least one update, saves"
+            f"job {job_id} is {job.status}: its gait saves once it has succeeded, or "
+            "after it was cancelled or interrupted with at least one update done"
         )
     spec = LearnSpec.from_dict(job.spec)
     k, t = best["theta"]
