@@ -299,6 +299,28 @@ def test_moving_k_walks_a_new_episode_and_playback_streams(live: dict, browser: 
     page.context.close()
 
 
+def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_controls(
+    live: dict, browser: Browser
+) -> None:
+    page = open_page(browser, live["url"], live["tokens"]["alice"])
+    wait_for_episode(page)
+    page.get_by_role("button", name="Check with crutch jitter").click()
+    checked = (
+        "[k, t] = [1.53, 0.07] on 12 deg walked all 6 steps in 8 of 8 runs "
+        "(crutch jitter 0.002 m SD, seeds 0-7)"
+    )
+    expect(page.get_by_text(checked, exact=True)).to_be_visible(timeout=SLOW_MS)
+    k = slider_thumb(page, "k")
+    k.focus()
+    k.press("ArrowRight")  # another gait: the check shown is no longer of the controls
+    expect(page.get_by_text(f"{checked}. Checked for other settings: check again")).to_be_visible(
+        timeout=SLOW_MS
+    )
+    k.press("ArrowLeft")  # back to the gait checked
+    expect(page.get_by_text(checked, exact=True)).to_be_visible(timeout=SLOW_MS)
+    page.context.close()
+
+
 def test_the_sliders_show_what_was_walked_after_quick_changes(live: dict, browser: Browser) -> None:
     """viser's client drops a slider's last change when another control changes within
     50 ms (one throttled sender keeps only the newest message): the page then sends the

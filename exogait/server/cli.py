@@ -34,6 +34,7 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG, Patient, Terrain
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+from exogait.server.jitter import MAX_RUNS
 from exogait.server.outputs import replacing
 from exogait.stamp import science_stamp
 
@@ -57,11 +58,6 @@ bench_app = typer.Typer(
     no_args_is_help=True,
 )
 app.add_typer(bench_app, name="bench")
-
-MAX_RUNS = 100
-"""Most runs of ``episode --runs``: enough to tell 1 in 20 from 1 in 10 falling; more belongs
-in a script. (A limit of this command, not of the science: ``models/limits.py`` is part of
-the science stamp.)"""
 
 # Argument names of the science layer and the options that set them, for error messages.
 OPTION_OF = {
@@ -425,43 +421,36 @@ def episode(
 
 
 def walk_runs(spec: EpisodeSpec, runs: int, workers: int | None, as_json: bool) -> None:
-    """``exogait episode --runs``: the gait of ``spec`` under crutch jitter seeded ``spec.seed``
-    to ``spec.seed + runs - 1``; a line per run (or JSON) and how many walked all N steps."""
-    import dataclasses
+    """``exogait episode --runs``: the gait of ``spec`` under its crutch jitter, seeded
+    ``spec.seed`` to ``spec.seed + runs - 1``; a line per run (or JSON) and how many walked
+    all N steps."""
     import sys
 
+    from exogait.server.jitter import JitterCheck, walk_check
     from exogait.server.runner import EpisodePool
 
-    specs = [dataclasses.replace(spec, seed=spec.seed + i) for i in range(runs)]
+    check = JitterCheck(spec, runs, spec.crutch_jitter_m, spec.seed)
     with interruptible(lambda: "no result"), EpisodePool(workers) as pool:
         if not as_json and sys.stderr.isatty():
             typer.echo(f"walking {runs} runs on {pool.workers} worker(s)...", err=True)
-        results = pool.walk(specs)
-    walked = sum(r.m == spec.n_steps for r in results)
+        outcome = walk_check(check, pool.walk)
+    runs_walked = list(zip(check.seeds, outcome.results, strict=True))
     if as_json:
-        typer.echo(
-            json_text(
-                {
-                    "runs": [
-                        {"seed": s.seed, **r.metrics()} for s, r in zip(specs, results, strict=True)
-                    ],
-                    "n_runs": runs,
-                    "walked_all_steps": walked,
-                    "stamp": science_stamp(),
-                }
-            )
-        )
+        payload = {
+            "runs": [{"seed": seed, **r.metrics()} for seed, r in runs_walked],
+            "n_runs": runs,
+            "walked_all_steps": outcome.walked_all_steps,
+            "stamp": science_stamp(),
+        }
+        typer.echo(json_text(payload))
         return
     typer.echo(f"{'seed':>10} {'m':>6} {'cost R':>8} {'crutch N':>9} {'advance m':>9}  stopped by")
-    for s, r in zip(specs, results, strict=True):
+    for seed, r in runs_walked:
         typer.echo(
-            f"{s.seed:>10} {f'{r.m}/{spec.n_steps}':>6} {r.cost:>8.4f} "
+            f"{seed:>10} {f'{r.m}/{spec.n_steps}':>6} {r.cost:>8.4f} "
             f"{r.mean_crutch_load_n:>9.1f} {r.trunk_advance_m:>9.2f}  {r.fall or '-'}"
         )
-    typer.echo(
-        f"walked all {spec.n_steps} steps in {walked} of {runs} runs "
-        f"(crutch jitter {spec.crutch_jitter_m:g} m SD, seeds {spec.seed}-{spec.seed + runs - 1})"
-    )
+    typer.echo(outcome.summary())
 
 
 def parse_pair(option: str, text: str) -> tuple[float, float]:

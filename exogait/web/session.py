@@ -42,6 +42,7 @@ from exogait.models.pi2 import (
     DEFAULT_LAMBDA,
 )
 from exogait.server import exports
+from exogait.server.jitter import DEFAULT_JITTER_M, DEFAULT_RUNS, JitterCheck, walk_check
 from exogait.server.jobs import JobQueue, QueueFull, Stopped, launch, resume
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.sessions import Database, SessionsError, signins
@@ -161,6 +162,9 @@ def _ranged(handle: Any) -> bool:
     return getattr(handle, "min", None) is not None and getattr(handle, "max", None) is not None
 
 
+CHECK_STALE = ". **Checked for other settings**: check again"
+
+
 class LiveSession:
     """The controls and state of one browser tab (see the module docstring)."""
 
@@ -191,6 +195,7 @@ class LiveSession:
         self._starting = False  # a job being launched or resumed by this tab
         self._watch: object | None = None  # the current following of a job (``_follow``)
         self._landscape_for: object | None = None  # the request a landscape shown answers
+        self._checked: JitterCheck | None = None  # the jitter check shown or being walked
         self._resumable: Any = None  # an interrupted job of the patient, offered to resume
         self._redrawing = self._redraw_again = False
         self._choosing_version = False
@@ -260,6 +265,13 @@ class LiveSession:
             )
         with gui.add_folder("Steps"):
             self.table = gui.add_markdown("")
+            self.check_button = gui.add_button(
+                "Check with crutch jitter",
+                hint=f"Walk this gait {DEFAULT_RUNS} more times with the crutches planted "
+                f"{1000 * DEFAULT_JITTER_M:g} mm (SD) off, and count the runs that walk all N "
+                "steps: a learned gait can sit at the edge of a fall.",
+            )
+            self.check_text = gui.add_markdown("")
         with gui.add_folder("Learning (PI²)"):
             # The REST API's limits (models/limits.py): a job started here is one it could start.
             k_range = f"{ROLLOUTS_RANGE[0]}-{ROLLOUTS_RANGE[1]}"
@@ -321,6 +333,7 @@ class LiveSession:
         self.play_best.on_click(act(self._play_best))
         self.save.on_click(act(self._save_profile))
         self.land_button.on_click(act(self._compute_landscape))
+        self.check_button.on_click(act(self._check_jitter))
 
     def _episode_controls(self) -> tuple[Any, ...]:
         """The controls an episode is walked from: each change walks it again."""
@@ -406,6 +419,7 @@ class LiveSession:
 
     def rerun(self) -> None:
         """Walk the episode of the current controls now (abandoning one in progress)."""
+        self._mark_check_stale()
         try:
             spec = self.episode_spec()
         except ValueError as exc:  # e.g. all three weights at zero
@@ -461,6 +475,10 @@ class LiveSession:
         self.land_text.content = ""
         self.land_button.disabled = False
         self.land_progress.visible = False
+        with self._lock:
+            self._checked = None  # one still being walked is the other patient's
+        self.check_text.content = ""
+        self.check_button.disabled = False
         self._load_profile()
         self._follow_active_job()
         self.rerun()
@@ -1033,6 +1051,69 @@ class LiveSession:
         self.job_text.content += f" — saved as profile version {p.version}"
         self._load_profile(p.version, "saved from the learned gait")
         self.rerun()  # the learned [k, t] is on the controls now
+
+    # -- the gait's margin -------------------------------------------------------------------
+
+    def _check_jitter(self) -> None:
+        """Walk the controls' gait ``DEFAULT_RUNS`` times with jittered crutch placements on
+        the job runner (``server.jitter``); say in how many runs it walked all N steps."""
+        try:
+            check = JitterCheck(self.episode_spec())
+        except ValueError as exc:
+            self.notify("Cannot check", str(exc), error=True)
+            return
+        with self._lock:
+            self._checked = check
+        self.check_button.disabled = True
+        self.check_text.content = f"walking {check.runs} runs on the job runner…"
+
+        def current() -> bool:
+            with self._lock:
+                return self._checked is check
+
+        def work() -> None:
+            try:
+                outcome = walk_check(check, self.ctx.jobs.walk)
+                if current():
+                    self.check_text.content = self._check_caption(outcome)
+            except Exception as exc:
+                log.exception("jitter check failed")
+                if current():
+                    self.check_text.content = f"**The check failed:** {exc}"
+            finally:
+                if current():
+                    self.check_button.disabled = False
+
+        threading.Thread(target=work, name="exogait-jitter-check", daemon=True).start()
+
+    def _check_caption(self, outcome: Any) -> str:
+        spec = outcome.check.base
+        gait = (
+            f"fixed step {spec.fixed_step_m:g} m"
+            if spec.fixed_step_m is not None
+            else f"[k, t] = [{spec.k:g}, {spec.t:g}]"
+        )
+        fell = outcome.check.runs - outcome.walked_all_steps
+        verdict = f": **it fell in {fell}, this gait is near a fall**" if fell else ""
+        line = f"{gait} on {spec.slope_deg:g} deg {outcome.summary()}{verdict}"
+        return line if self._check_current(outcome.check) else line + CHECK_STALE
+
+    def _check_current(self, check: JitterCheck) -> bool:
+        try:
+            return JitterCheck(self.episode_spec()) == check
+        except ValueError:  # the controls describe no episode (all weights zero)
+            return False
+
+    def _mark_check_stale(self) -> None:
+        with self._lock:
+            check = self._checked
+        text = self.check_text.content
+        if check is not None and text.startswith(("[k, t]", "fixed step")):
+            fresh = self._check_current(check)
+            if fresh and text.endswith(CHECK_STALE):
+                self.check_text.content = text[: -len(CHECK_STALE)]
+            elif not fresh and not text.endswith(CHECK_STALE):
+                self.check_text.content = text + CHECK_STALE
 
     # -- the cost landscape ------------------------------------------------------------------
 
