@@ -672,14 +672,14 @@ def test_job_status_transitions(db: Database) -> None:
         jobs.set_status(db, job.id, "failed")
     with pytest.raises(Invalid, match="status must be one of"):
         jobs.set_status(db, job.id, "paused")
-    jobs.set_status(db, job.id, "running")
+    started = jobs.set_status(db, job.id, "running").started_at
     with pytest.raises(Conflict, match="not running"):
         jobs.set_status(db, job.id, "running")
     failed = jobs.set_status(db, job.id, "failed", error="episode worker died")
     assert (failed.status, failed.error) == ("failed", "episode worker died")
     requeued = jobs.set_status(db, job.id, "queued")  # resume
     assert (requeued.error, requeued.finished_at) == (None, None)
-    jobs.set_status(db, job.id, "running")
+    assert jobs.set_status(db, job.id, "running").started_at == started  # when it first ran
     assert jobs.set_status(db, job.id, "cancelled").status == "cancelled"
     assert jobs.set_status(db, job.id, "queued").status == "queued"
     assert jobs.set_status(db, job.id, "cancelled").finished_at is not None
@@ -815,6 +815,9 @@ def test_episodes(db: Database) -> None:
     assert episodes.get_episode(db, root, episode.id) is not None
     second = episodes.create_episode(db, alice, spec, metrics)
     assert [e.id for e in episodes.list_episodes(db, alice)] == [second.id, episode.id]
+    page = episodes.list_episodes(db, alice, limit=1)  # paged back, newest first
+    assert [e.id for e in page] == [second.id]
+    assert [e.id for e in episodes.list_episodes(db, alice, before_id=page[-1].id)] == [episode.id]
     assert [e.id for e in episodes.list_episodes(db, alice, patient_id=patient.id)] == [episode.id]
     assert episodes.list_episodes(db, bob) == []
     with pytest.raises(Invalid, match="metrics"):

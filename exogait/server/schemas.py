@@ -227,6 +227,7 @@ class JobOut(BaseModel):
     stamp: Stamp
     created_at: datetime
     started_at: datetime | None = None
+    """When the job first ran (a resumed job keeps it)."""
     finished_at: datetime | None = None
     cancel_requested: bool = False
     """True while a running job has been cancelled and is finishing its update in progress."""

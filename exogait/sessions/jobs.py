@@ -10,8 +10,9 @@ Status transitions (anything else raises ``Conflict``)::
     failed      -> queued (resume)
     succeeded   -> (final)
 
-``running`` sets ``started_at``; a final status (succeeded, failed, cancelled, interrupted)
-sets ``finished_at``; ``queued`` clears ``finished_at``, ``error`` and ``result``.
+The first ``running`` sets ``started_at`` (a resumed job keeps it); a final status
+(succeeded, failed, cancelled, interrupted) sets ``finished_at``; ``queued`` clears
+``finished_at``, ``error`` and ``result``.
 ``succeeded`` needs a ``result``, ``failed`` an ``error``. A job resumes only under the
 ``stamp`` it was made with (``exogait.stamp``), unless it has no update yet, and not while its
 patient is deleted (``NotFound``, as for a new job of that patient).
@@ -199,7 +200,7 @@ def set_status(
             job.finished_at = None
             job.error = None
             job.result = None
-        elif status == "running":
+        elif status == "running" and job.started_at is None:  # a resumed job keeps its start
             job.started_at = now
         else:
             job.finished_at = now
