@@ -297,6 +297,13 @@ def test_episode(stack) -> None:
     assert stored["stamp"] == science_stamp()  # the server runs this checkout's science
     mine = c["alice"].get(f"{API}/episodes", params={"patient_id": p["id"], "limit": 5})
     assert [e["patient_id"] for e in mine.json()] == [p["id"]]
+    older = c["alice"].get(f"{API}/episodes", params={"before_id": r.json()["id"], "limit": 5})
+    assert [e["id"] for e in older.json()] == [r.json()["id"] - 1]
+    # A mistyped filter is refused, not ignored (it would list every patient's episodes).
+    typo = c["alice"].get(f"{API}/episodes", params={"patient": p["id"]})
+    assert typo.status_code == 422, typo.text
+    (error,) = typo.json()["detail"]
+    assert error["field"] == "query.patient" and "patient_id" in error["message"], error
     assert c["bob"].get(f"{API}/episodes/{r.json()['id']}").status_code == 404
     assert c["bob"].get(f"{API}/episodes").json() == []
 

@@ -341,6 +341,30 @@ def create_app(
 
     app.include_router(live_router())
 
+    def known_query_only(request: Request) -> None:
+        """A query parameter the route does not take is a 422, never ignored: a script's
+        ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every patient."""
+        route = request.scope.get("route")
+        if route is None:
+            return
+        taken: set[str] = set()
+        todo = [route.dependant]
+        while todo:  # the route's own parameters and those of its dependencies
+            dependant = todo.pop()
+            taken.update(p.alias for p in dependant.query_params)
+            todo.extend(dependant.dependencies)
+        unknown = sorted(set(request.query_params) - taken)
+        if unknown:
+            takes = ", ".join(sorted(taken)) or "none"
+            raise RequestValidationError([
+                {
+                    "loc": ("query", name),
+                    "msg": f"unknown query parameter {name!r}; this route takes: {takes}",
+                    "type": "extra_forbidden",
+                }
+                for name in unknown
+            ])  # fmt: skip
+
     def still_serving(st: StateDep) -> None:
         # Another server took the database: answering on, this one would queue jobs that it
         # can never run (they ended "interrupted" at once) beside the one that serves it.
@@ -379,7 +403,11 @@ def create_app(
         },
     }
 
-    api = APIRouter(prefix="/api/v1", responses=errors, dependencies=[Depends(still_serving)])
+    api = APIRouter(
+        prefix="/api/v1",
+        responses=errors,
+        dependencies=[Depends(still_serving), Depends(known_query_only)],
+    )
     # Only the routes that queue a job find the queue full.
     queued: dict[int | str, dict[str, Any]] = {
         429: {"model": schemas.ErrorOut, "description": "the job queue is full (Retry-After)"}
@@ -630,12 +658,19 @@ def create_app(
         st: StateDep,
         user: UserDep,
         patient_id: PatientFilter = None,
+        before_id: Annotated[
+            int | None,
+            Query(ge=1, le=MAX_ID, description="only those with a smaller id (the next page)"),
+        ] = None,
         limit: Annotated[int, Query(ge=1, le=validate.MAX_LIST)] = 100,
     ) -> list[schemas.EpisodeOut]:
         """The stored episodes you may see (yours, those run on your patients; an admin:
-        all), newest first."""
+        all), newest first. Page back through them with ``limit`` and ``before_id`` (the
+        last id of the previous page)."""
         rows = await run_in_threadpool(
-            lambda: episode_store.list_episodes(st.db, user, patient_id=patient_id, limit=limit)
+            lambda: episode_store.list_episodes(
+                st.db, user, patient_id=patient_id, before_id=before_id, limit=limit
+            )
         )
         return [schemas.EpisodeOut.model_validate(e) for e in rows]
 

@@ -55,9 +55,15 @@ def get_episode(db: Database, actor: User, episode_id: int) -> Episode | None:
 
 
 def list_episodes(
-    db: Database, actor: User, *, patient_id: int | None = None, limit: int = 100
+    db: Database,
+    actor: User,
+    *,
+    patient_id: int | None = None,
+    before_id: int | None = None,
+    limit: int = 100,
 ) -> list[Episode]:
-    """The newest episodes the actor may see, newest first, at most ``limit``."""
+    """The newest episodes the actor may see, newest first, at most ``limit``; with
+    ``before_id`` (the last id of the previous page), only older ones."""
     validate.actor(actor)
     query = (
         select(Episode)
@@ -65,6 +71,8 @@ def list_episodes(
         .order_by(Episode.id.desc())
         .limit(validate.limit(limit))
     )
+    if before_id is not None:
+        query = query.where(Episode.id < validate.identifier("before_id", before_id))
     if patient_id is not None:
         query = query.where(Episode.patient_id == validate.identifier("patient_id", patient_id))
     with db.read() as session:
