@@ -820,6 +820,9 @@ def test_episodes(db: Database) -> None:
     assert [e.id for e in episodes.list_episodes(db, alice, before_id=page[-1].id)] == [episode.id]
     assert [e.id for e in episodes.list_episodes(db, alice, patient_id=patient.id)] == [episode.id]
     assert episodes.list_episodes(db, bob) == []
+    baseline = EpisodeSpec(fixed_step_m=0.1, n_steps=2)
+    stored = episodes.create_episode(db, alice, baseline, metrics).spec
+    assert (stored["fixed_step_m"], stored["k"], stored["t"]) == (0.1, None, None)
     with pytest.raises(Invalid, match="metrics"):
         episodes.create_episode(db, alice, spec, {"cost": math.inf})
     with pytest.raises(Invalid, match="EpisodeSpec"):

@@ -28,11 +28,15 @@ def create_episode(
     *,
     patient_id: int | None = None,
 ) -> Episode:
-    """Store an episode's spec and its ``EpisodeResult.metrics()``."""
+    """Store an episode's spec (k and t null for a fixed-step one) and its
+    ``EpisodeResult.metrics()``."""
     validate.actor(actor)
     if not isinstance(spec, EpisodeSpec):
         raise Invalid(f"spec must be an EpisodeSpec, got {type(spec).__name__}")
     spec_dict = validate.json_object("spec", asdict(spec))
+    if spec.fixed_step_m is not None:
+        # The baseline has no k or t: null, not the defaults it walked without reading.
+        spec_dict["k"] = spec_dict["t"] = None
     metrics_dict = validate.json_object("metrics", metrics)
     with db.write() as session:
         if patient_id is not None:
