@@ -694,20 +694,25 @@ def test_job_status_transitions(db: Database) -> None:
             jobs.list_jobs(db, alice, **bad)
 
 
-def test_a_deleted_patients_job_does_not_resume_until_the_patient_is_restored(
+def test_a_deleted_patients_jobs_neither_resume_nor_start_until_it_is_restored(
     db: Database,
 ) -> None:
     alice, _, _ = three_users(db)
     patient = new_patient(db, alice)
     job = jobs.create_job(db, alice, LearnSpec(), patient_id=patient.id)
+    waiting = jobs.create_job(db, alice, LearnSpec(), patient_id=patient.id)  # still queued
     jobs.set_status(db, job.id, "running")
     jobs.set_status(db, job.id, "cancelled")  # as deleting the patient cancels it
     patients.delete_patient(db, alice, patient.id)
     with pytest.raises(NotFound, match=f"patient {patient.id} was deleted"):
         jobs.set_status(db, job.id, "queued")
     assert jobs.load_job(db, job.id).status == "cancelled"  # left as it was
+    with pytest.raises(NotFound, match="its jobs do not run"):  # one a delete missed
+        jobs.set_status(db, waiting.id, "running")
+    assert jobs.load_job(db, waiting.id).status == "queued"
     patients.restore_patient(db, alice, patient.id)
     assert jobs.set_status(db, job.id, "queued").status == "queued"
+    assert jobs.set_status(db, waiting.id, "running").status == "running"
 
 
 def test_a_job_listing_reads_no_checkpoint_and_no_history_unless_asked(db: Database) -> None:

@@ -14,8 +14,8 @@ The first ``running`` sets ``started_at`` (a resumed job keeps it); a final stat
 (succeeded, failed, cancelled, interrupted) sets ``finished_at``; ``queued`` clears
 ``finished_at``, ``error`` and ``result``.
 ``succeeded`` needs a ``result``, ``failed`` an ``error``. A job resumes only under the
-``stamp`` it was made with (``exogait.stamp``), unless it has no update yet, and not while its
-patient is deleted (``NotFound``, as for a new job of that patient).
+``stamp`` it was made with (``exogait.stamp``), unless it has no update yet. A job of a
+deleted patient neither resumes nor starts running (``NotFound``, as for a new job of it).
 
 ``append_update`` adds one update record to ``history`` and replaces ``checkpoint`` in one
 transaction, only while the job is ``running``: history and checkpoint never disagree, even
@@ -171,21 +171,27 @@ def set_status(
             raise Invalid(f"a {status} job has no error message")
         validate.text("error", error, MAX_ERROR)
     with db.write() as session:
+        patient = None
+        if status in ("queued", "running"):
+            # A job of a deleted patient neither resumes nor starts: the start catches one
+            # that a delete missed (a delete cancels the jobs the queue holds, and a resume
+            # commits "queued" before the queue holds it). The patient is locked before the
+            # job, in the order a patient's update takes (the patient, then its jobs): the
+            # other order could deadlock on PostgreSQL. Its id never changes: read unlocked.
+            patient_id = session.scalar(select(Job.patient_id).where(Job.id == job_id))
+            if patient_id is not None:
+                patient = session.scalar(
+                    select(Patient).where(Patient.id == patient_id).with_for_update()
+                )
         job = _locked(session, job_id)
         if status not in TRANSITIONS[job.status]:
             allowed = ", ".join(TRANSITIONS[job.status]) or "nothing (it is final)"
             raise Conflict(f"job {job_id} is {job.status}: it can become {allowed}, not {status}")
-        if status == "queued" and job.patient_id is not None:
-            # Locked: a delete of the patient commits before this resume or after it, and
-            # one after it cancels the job again (as it cancels every job it finds queued).
-            patient = session.scalar(
-                select(Patient).where(Patient.id == job.patient_id).with_for_update()
+        if patient is not None and patient.deleted:
+            raise NotFound(
+                f"patient {patient.id} was deleted: its jobs do not "
+                f"{'resume' if status == 'queued' else 'run'} (restore the patient first)"
             )
-            if patient is not None and patient.deleted:
-                raise NotFound(
-                    f"patient {job.patient_id} was deleted: its jobs do not resume "
-                    "(restore the patient first)"
-                )
         if status == "queued" and job.stamp != science_stamp():
             if job.history:
                 raise Conflict(
