@@ -305,19 +305,28 @@ def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_cont
     page = open_page(browser, live["url"], live["tokens"]["alice"])
     wait_for_episode(page)
     page.get_by_role("button", name="Check with crutch jitter").click()
-    checked = (
+    checked = re.escape(
         "[k, t] = [1.53, 0.07] on 12 deg walked all 6 steps in 8 of 8 runs "
         "(crutch jitter 0.002 m SD, seeds 0-7)"
     )
-    expect(page.get_by_text(checked, exact=True)).to_be_visible(timeout=SLOW_MS)
+    patient = r"^[A-Za-z0-9][A-Za-z0-9._-]*: "  # the code of the patient shown
+    expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible(timeout=SLOW_MS)
+    w1 = slider_thumb(page, "w1 falls")
+    w1.focus()
+    w1.press("ArrowRight")  # a weight changes the cost, not whether a run walks: still current
+    expect(page.get_by_text(re.compile(r"Walked: .*weights 0\.34 / "))).to_be_visible(
+        timeout=SLOW_MS
+    )
+    expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible()
     k = slider_thumb(page, "k")
     k.focus()
     k.press("ArrowRight")  # another gait: the check shown is no longer of the controls
-    expect(page.get_by_text(f"{checked}. Checked for other settings: check again")).to_be_visible(
+    stale = re.escape(". Checked for other settings: check again")
+    expect(page.get_by_text(re.compile(patient + checked + stale + "$"))).to_be_visible(
         timeout=SLOW_MS
     )
     k.press("ArrowLeft")  # back to the gait checked
-    expect(page.get_by_text(checked, exact=True)).to_be_visible(timeout=SLOW_MS)
+    expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible(timeout=SLOW_MS)
     page.context.close()
 
 

@@ -13,12 +13,13 @@ import pytest
 from serving import until
 
 from exogait.models.episode import EpisodeSpec, run_episode
+from exogait.server.jitter import JitterCheck, walk_check
 from exogait.server.jobs import JobQueue
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.scene import Pose, _convex_hull
-from exogait.web.session import typed_number
+from exogait.web.session import LiveSession, typed_number
 
 SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
 
@@ -271,3 +272,20 @@ def test_a_bound_left_open_says_so() -> None:
     for typed in ("0", "-1"):
         with pytest.raises(ValueError, match=re.escape(f"lambda must be in (0, 10], got {typed}")):
             typed_number(SimpleNamespace(value=typed), "lambda", 0.0, 10.0, low_open=True)
+
+
+def test_the_jitter_checks_line_says_when_a_gait_is_near_a_fall() -> None:
+    def walk(specs: list[EpisodeSpec]) -> list:
+        return [run_episode(s) for s in specs]
+
+    fragile = walk_check(JitterCheck(EpisodeSpec(k=1.894, t=0.038), runs=3, first_seed=3), walk)
+    assert 0 < fragile.walked_all_steps < 3  # some of these seeds fall (test_jitter.py)
+    short = 3 - fragile.walked_all_steps
+    assert LiveSession._check_caption(fragile) == (
+        f"[k, t] = [1.894, 0.038] on 12 deg {fragile.summary()}: **{short} stopped short, "
+        "this gait is near a fall**"
+    )
+    steady = walk_check(JitterCheck(EpisodeSpec(fixed_step_m=0.1, n_steps=2), runs=2), walk)
+    assert LiveSession._check_caption(steady) == f"fixed step 0.1 m on 12 deg {steady.summary()}"
+    falls = walk_check(JitterCheck(EpisodeSpec(fixed_step_m=0.6, n_steps=2), runs=2), walk)
+    assert LiveSession._check_caption(falls).endswith(": **no run walked all the steps**")

@@ -7,6 +7,7 @@ runner's (learning jobs, cost landscapes); this module only wires controls to th
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import re
@@ -42,7 +43,13 @@ from exogait.models.pi2 import (
     DEFAULT_LAMBDA,
 )
 from exogait.server import exports
-from exogait.server.jitter import DEFAULT_JITTER_M, DEFAULT_RUNS, JitterCheck, walk_check
+from exogait.server.jitter import (
+    DEFAULT_JITTER_M,
+    DEFAULT_RUNS,
+    JitterCheck,
+    JitterOutcome,
+    walk_check,
+)
 from exogait.server.jobs import JobQueue, QueueFull, Stopped, launch, resume
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.sessions import Database, SessionsError, signins
@@ -162,9 +169,6 @@ def _ranged(handle: Any) -> bool:
     return getattr(handle, "min", None) is not None and getattr(handle, "max", None) is not None
 
 
-CHECK_STALE = ". **Checked for other settings**: check again"
-
-
 class LiveSession:
     """The controls and state of one browser tab (see the module docstring)."""
 
@@ -196,6 +200,8 @@ class LiveSession:
         self._watch: object | None = None  # the current following of a job (``_follow``)
         self._landscape_for: object | None = None  # the request a landscape shown answers
         self._checked: JitterCheck | None = None  # the jitter check shown or being walked
+        self._check_outcome: JitterOutcome | Exception | None = None  # its result, once walked
+        self._checked_who = ""  # the patient it was walked for
         self._resumable: Any = None  # an interrupted job of the patient, offered to resume
         self._redrawing = self._redraw_again = False
         self._choosing_version = False
@@ -419,7 +425,7 @@ class LiveSession:
 
     def rerun(self) -> None:
         """Walk the episode of the current controls now (abandoning one in progress)."""
-        self._mark_check_stale()
+        self._show_check()  # says so if the check shown is of other settings now
         try:
             spec = self.episode_spec()
         except ValueError as exc:  # e.g. all three weights at zero
@@ -476,8 +482,8 @@ class LiveSession:
         self.land_button.disabled = False
         self.land_progress.visible = False
         with self._lock:
-            self._checked = None  # one still being walked is the other patient's
-        self.check_text.content = ""
+            self._checked = self._check_outcome = None  # one being walked is the other's
+        self._show_check()
         self.check_button.disabled = False
         self._load_profile()
         self._follow_active_job()
@@ -1054,66 +1060,78 @@ class LiveSession:
 
     # -- the gait's margin -------------------------------------------------------------------
 
+    def _check_of_controls(self) -> JitterCheck:
+        """The jitter check of the controls' gait. The weights are left out: they change the
+        cost, not whether a run walks all N steps."""
+        return JitterCheck(dataclasses.replace(self.episode_spec(), weights=CostWeights()))
+
     def _check_jitter(self) -> None:
         """Walk the controls' gait ``DEFAULT_RUNS`` times with jittered crutch placements on
         the job runner (``server.jitter``); say in how many runs it walked all N steps."""
         try:
-            check = JitterCheck(self.episode_spec())
+            check = self._check_of_controls()
         except ValueError as exc:
             self.notify("Cannot check", str(exc), error=True)
             return
+        row = self.patient_row()
         with self._lock:
-            self._checked = check
+            self._checked, self._check_outcome = check, None
+            self._checked_who = row.code if row is not None else "demo patient"
         self.check_button.disabled = True
-        self.check_text.content = f"walking {check.runs} runs on the job runner…"
-
-        def current() -> bool:
-            with self._lock:
-                return self._checked is check
+        self._show_check()
 
         def work() -> None:
             try:
                 outcome = walk_check(check, self.ctx.jobs.walk)
-                if current():
-                    self.check_text.content = self._check_caption(outcome)
             except Exception as exc:
                 log.exception("jitter check failed")
-                if current():
-                    self.check_text.content = f"**The check failed:** {exc}"
-            finally:
-                if current():
-                    self.check_button.disabled = False
+                outcome = exc
+            with self._lock:
+                if self._checked is not check:  # another patient, or a newer check
+                    return
+                self._check_outcome = outcome
+            self._show_check()
+            self.check_button.disabled = False
 
         threading.Thread(target=work, name="exogait-jitter-check", daemon=True).start()
 
-    def _check_caption(self, outcome: Any) -> str:
+    def _show_check(self) -> None:
+        """The check's line, from its state (written under the lock, so that a control
+        change and a finishing check cannot write their lines in the wrong order)."""
+        with self._lock:
+            check, outcome, who = self._checked, self._check_outcome, self._checked_who
+            if check is None:
+                text = ""
+            elif outcome is None:
+                text = f"walking {check.runs} runs on the job runner…"
+            elif isinstance(outcome, Exception):
+                text = f"**The check failed:** {outcome}"
+            else:
+                text = f"{who}: {self._check_caption(outcome)}"
+                try:
+                    current = self._check_of_controls() == check
+                except ValueError:  # the controls describe no episode (all weights zero)
+                    current = False
+                if not current:
+                    text += ". **Checked for other settings**: check again"
+            self.check_text.content = text
+
+    @staticmethod
+    def _check_caption(outcome: JitterOutcome) -> str:
         spec = outcome.check.base
         gait = (
             f"fixed step {spec.fixed_step_m:g} m"
             if spec.fixed_step_m is not None
             else f"[k, t] = [{spec.k:g}, {spec.t:g}]"
         )
-        fell = outcome.check.runs - outcome.walked_all_steps
-        verdict = f": **it fell in {fell}, this gait is near a fall**" if fell else ""
-        line = f"{gait} on {spec.slope_deg:g} deg {outcome.summary()}{verdict}"
-        return line if self._check_current(outcome.check) else line + CHECK_STALE
-
-    def _check_current(self, check: JitterCheck) -> bool:
-        try:
-            return JitterCheck(self.episode_spec()) == check
-        except ValueError:  # the controls describe no episode (all weights zero)
-            return False
-
-    def _mark_check_stale(self) -> None:
-        with self._lock:
-            check = self._checked
-        text = self.check_text.content
-        if check is not None and text.startswith(("[k, t]", "fixed step")):
-            fresh = self._check_current(check)
-            if fresh and text.endswith(CHECK_STALE):
-                self.check_text.content = text[: -len(CHECK_STALE)]
-            elif not fresh and not text.endswith(CHECK_STALE):
-                self.check_text.content = text + CHECK_STALE
+        walked, runs = outcome.walked_all_steps, outcome.check.runs
+        if walked == 0:
+            verdict = ": **no run walked all the steps**"
+        elif walked < runs:
+            verdict = f": **{runs - walked} stopped short, this gait is near a fall**"
+        else:
+            verdict = ""
+        return f"{gait} on {spec.slope_deg:g} deg {outcome.summary()}{verdict}"
 
     # -- the cost landscape ------------------------------------------------------------------
 
