@@ -391,12 +391,14 @@ def test_episode_runs_walk_the_gait_once_per_jitter_seed_and_count_the_whole_wal
     assert out.returncode == 0, out.stderr
     data = strict_json(out.stdout)
     assert [r["seed"] for r in data["runs"]] == [3, 4, 5] and data["n_runs"] == 3
+    assert data["crutch_jitter_m"] == 0.002
     for r in data["runs"]:
         single = strict_json(run("episode", *gait, "--seed", str(r["seed"]), "--json").stdout)
         assert {k: v for k, v in r.items() if k != "seed"} == {
             k: v for k, v in single.items() if k != "stamp"
         }
     walked = sum(r["m"] == 6 for r in data["runs"])
+    assert 0 < walked < 3  # some fall, some walk: the count is not all or nothing
     assert data["walked_all_steps"] == walked
     table = run("episode", *gait, "--runs", "3", "--seed", "3")
     assert table.returncode == 0, table.stderr

@@ -24,6 +24,7 @@ def test_a_check_walks_one_jittered_episode_per_seed_and_counts_the_whole_walks(
                for s in (3, 4, 5)]  # fmt: skip
     assert [r.metrics() for r in outcome.results] == [r.metrics() for r in singles]
     walked = sum(r.m == 6 for r in singles)
+    assert 0 < walked < 3  # as the comment above says: the count is not all or nothing
     assert outcome.walked_all_steps == walked
     assert outcome.summary() == (
         f"walked all 6 steps in {walked} of 3 runs (crutch jitter 0.002 m SD, seeds 3-5)"

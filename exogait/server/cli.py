@@ -427,9 +427,11 @@ def walk_runs(spec: EpisodeSpec, runs: int, workers: int | None, as_json: bool) 
     import sys
 
     from exogait.server.jitter import JitterCheck, walk_check
-    from exogait.server.runner import EpisodePool
+    from exogait.server.runner import EpisodePool, default_workers
 
     check = JitterCheck(spec, runs, spec.crutch_jitter_m, spec.seed)
+    if workers is None:  # no more workers than runs
+        workers = min(runs, default_workers())
     with interruptible(lambda: "no result"), EpisodePool(workers) as pool:
         if not as_json and sys.stderr.isatty():
             typer.echo(f"walking {runs} runs on {pool.workers} worker(s)...", err=True)
@@ -439,6 +441,7 @@ def walk_runs(spec: EpisodeSpec, runs: int, workers: int | None, as_json: bool) 
         payload = {
             "runs": [{"seed": seed, **r.metrics()} for seed, r in runs_walked],
             "n_runs": runs,
+            "crutch_jitter_m": check.jitter_m,
             "walked_all_steps": outcome.walked_all_steps,
             "stamp": science_stamp(),
         }

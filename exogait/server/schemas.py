@@ -78,6 +78,9 @@ class Weights(Strict):
         return self
 
 
+DEFAULT_WEIGHTS = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
+"""The weights of a request that gives none: a third each."""
+
 Code = Annotated[
     str,
     Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$", description="pseudonym"),
@@ -147,7 +150,7 @@ class ProfileCreate(Strict):
     k: K
     t: T
     slope_deg: Slope
-    weights: Weights = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
+    weights: Weights = DEFAULT_WEIGHTS
     gait: GaitSettings = GaitSettings()
     activate: bool = True
 
@@ -187,7 +190,7 @@ class EpisodeRequest(Strict):
     slope_deg: Slope = 12.0
     n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
     fixed_step_m: Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)] | None = None
-    weights: Weights = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
+    weights: Weights = DEFAULT_WEIGHTS
     cost_form: Literal["normalised", "paper"] = "normalised"
 
 
@@ -205,7 +208,7 @@ class JobCreate(Strict):
         Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
     ] = [0.25, 0.09]
     lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
-    weights: Weights = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
+    weights: Weights = DEFAULT_WEIGHTS
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
 
 
