@@ -304,6 +304,8 @@ def test_episode(stack) -> None:
     assert typo.status_code == 422, typo.text
     (error,) = typo.json()["detail"]
     assert error["field"] == "query.patient" and "patient_id" in error["message"], error
+    anonymous = c["anonymous"].get(f"{API}/episodes", params={"patient": 1})
+    assert anonymous.status_code == 401  # the token first: no route's parameters for nobody
     assert c["bob"].get(f"{API}/episodes/{r.json()['id']}").status_code == 404
     assert c["bob"].get(f"{API}/episodes").json() == []
 

@@ -341,9 +341,10 @@ def create_app(
 
     app.include_router(live_router())
 
-    def known_query_only(request: Request) -> None:
+    def known_query_only(request: Request, _: UserDep) -> None:
         """A query parameter the route does not take is a 422, never ignored: a script's
-        ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every patient."""
+        ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every patient.
+        After the token (every route here takes one): without it, a 401 and nothing more."""
         route = request.scope.get("route")
         if route is None:
             return
