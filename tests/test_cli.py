@@ -34,6 +34,7 @@ def run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedPr
     [
         (("episode", "--bogus"), "No such option: --bogus"),
         (("episode", "--k", "abc"), "'--k'"),
+        (("episode", "--k"), "Option '--k' requires an argument"),
         (("goal",), "Missing option '--k'"),
         (("users", "add"), "Missing argument"),
     ],

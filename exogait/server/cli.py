@@ -1076,8 +1076,10 @@ def main() -> None:
         code = app(standalone_mode=False)
     except typer.TyperException as exc:  # Click's exceptions, under Typer's public name
         ctx = getattr(exc, "ctx", None)
-        if exc.exit_code != 2 or type(exc).__name__ == "NoArgsIsHelpError" or ctx is None:
+        if exc.exit_code != 2 or type(exc).__name__ == "NoArgsIsHelpError":
             exc.show()  # as Click shows it (the help, for a command given no arguments)
+        elif ctx is None:  # found by the parser before any command's context, e.g. "--k" last
+            typer.echo(f"error: {exc.format_message()}", err=True)
         else:
             typer.echo(f"error: {exc.format_message()} (see {ctx.command_path} --help)", err=True)
         code = exc.exit_code
