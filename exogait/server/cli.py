@@ -34,12 +34,12 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG, Patient, Terrain
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
-from exogait.server.jitter import MAX_RUNS
+from exogait.server.jitter import MAX_RUNS, JitterCheck
 from exogait.server.outputs import replacing
 from exogait.stamp import science_stamp
 
 if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
-    from exogait.models.episode import EpisodeResult, EpisodeSpec
+    from exogait.models.episode import EpisodeResult
     from exogait.models.learning import Learner
     from exogait.sessions import Database
 
@@ -71,6 +71,9 @@ OPTION_OF = {
     "height_m": "--patient-height",
     "seed": "--seed",
     "crutch_jitter_m": "--crutch-jitter",
+    "jitter_m": "--crutch-jitter",
+    "runs": "--runs",
+    "first_seed": "--seed",
     "k0": "--k0",
     "t0": "--t0",
     "n_rollouts": "--rollouts",
@@ -382,8 +385,6 @@ def episode(
         within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
     within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
     within("--seed", seed, 0, MAX_SEED)
-    if seed + runs - 1 > MAX_SEED:
-        fail(f"--seed: the runs' seeds go up to --seed + --runs - 1, at most {MAX_SEED}")
     from exogait.models.episode import EpisodeSpec, run_episode
 
     try:
@@ -400,10 +401,11 @@ def episode(
             crutch_jitter_m=crutch_jitter,
             record=with_motion,
         )
+        check = JitterCheck(spec, runs, crutch_jitter, seed) if runs > 1 else None
     except ValueError as exc:
         fail_on(exc)
-    if runs > 1:
-        walk_runs(spec, runs, workers, as_json)
+    if check is not None:
+        walk_runs(check, workers, as_json)
         return
     result = run_episode(spec)
     if as_json:
@@ -420,16 +422,15 @@ def episode(
         print_episode(result)
 
 
-def walk_runs(spec: EpisodeSpec, runs: int, workers: int | None, as_json: bool) -> None:
-    """``exogait episode --runs``: the gait of ``spec`` under its crutch jitter, seeded
-    ``spec.seed`` to ``spec.seed + runs - 1``; a line per run (or JSON) and how many walked
-    all N steps."""
+def walk_runs(check: JitterCheck, workers: int | None, as_json: bool) -> None:
+    """``exogait episode --runs``: the runs of ``check``, a line each (or JSON), and how many
+    walked all N steps."""
     import sys
 
-    from exogait.server.jitter import JitterCheck, walk_check
+    from exogait.server.jitter import walk_check
     from exogait.server.runner import EpisodePool, default_workers
 
-    check = JitterCheck(spec, runs, spec.crutch_jitter_m, spec.seed)
+    spec, runs = check.base, check.runs
     if workers is None:  # no more workers than runs
         workers = min(runs, default_workers())
     with interruptible(lambda: "no result"), EpisodePool(workers) as pool:
