@@ -330,6 +330,38 @@ def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_cont
     page.context.close()
 
 
+def test_a_tab_walks_one_check_at_a_time_whichever_patient_it_shows(
+    live: dict, browser: Browser
+) -> None:
+    """A check still walking when another patient is chosen keeps its button disabled (no
+    second check queued beside it on the shared pool) and says so; its result is not shown."""
+    headers = {"Authorization": f"Bearer {live['tokens']['alice']}"}
+    r = httpx.post(f"{live['url']}{API}/patients", headers=headers,
+                   json={"code": "A0J1", "mass_kg": 70, "height_m": 1.7})  # fmt: skip
+    assert r.status_code == 201, r.text
+    page = open_page(browser, live["url"], live["tokens"]["alice"])
+    first = wait_for_episode(page)
+    steps = slider_thumb(page, "steps N")
+    steps.focus()
+    steps.press("End")  # 20 steps: 8 runs of them walk for seconds, choosing a patient does not
+    expect(steps).to_have_attribute("aria-valuenow", "20")
+    wait_for_episode(page, first)
+    check = page.get_by_role("button", name="Check with crutch jitter")
+    check.click()
+    expect(page.get_by_text("walking 8 runs on the job runner…")).to_be_visible(timeout=SLOW_MS)
+    labelled(page, "Patient").click()
+    page.get_by_role("option", name=re.compile(r"^A0J1 ")).click()
+    still = page.get_by_text(
+        "the last patient's check is still walking; Check comes back when it ends"
+    )
+    expect(still).to_be_visible(timeout=SLOW_MS)
+    expect(check).to_be_disabled()
+    expect(check).to_be_enabled(timeout=SLOW_MS)
+    expect(still).to_be_hidden()
+    expect(page.get_by_text(re.compile(r"walked all \d+ steps in"))).to_have_count(0)
+    page.context.close()
+
+
 def test_the_sliders_show_what_was_walked_after_quick_changes(live: dict, browser: Browser) -> None:
     """viser's client drops a slider's last change when another control changes within
     50 ms (one throttled sender keeps only the newest message): the page then sends the

@@ -6,6 +6,8 @@ from __future__ import annotations
 import re
 import threading
 import time
+from concurrent.futures import CancelledError
+from concurrent.futures.process import BrokenProcessPool
 from types import SimpleNamespace
 
 import numpy as np
@@ -16,6 +18,7 @@ from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.server.jitter import JitterCheck, walk_check
 from exogait.server.jobs import JobQueue
 from exogait.server.landscape import LandscapeCache, LandscapeSpec
+from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.scene import Pose, _convex_hull
@@ -289,3 +292,46 @@ def test_the_jitter_checks_line_says_when_a_gait_is_near_a_fall() -> None:
     assert LiveSession._check_caption(steady) == f"fixed step 0.1 m on 12 deg {steady.summary()}"
     falls = walk_check(JitterCheck(EpisodeSpec(fixed_step_m=0.6, n_steps=2), runs=2), walk)
     assert LiveSession._check_caption(falls).endswith(": **no run walked all the steps**")
+
+
+def test_a_tab_walks_one_check_or_landscape_at_a_time() -> None:
+    """A second walk is refused until the first ends, its button disabled meanwhile, and
+    given back (with ``on_end``) when the walk ends, also when it raised."""
+    button = SimpleNamespace(disabled=False)
+    ended: list[bool] = []
+    walk = TabWalk(button, "check", on_end=lambda: ended.append(button.disabled))
+    release, ran = threading.Event(), []
+
+    def blocked() -> None:
+        release.wait(30)
+        ran.append("first")
+
+    assert walk.start(lambda: ran.append("prepared"), blocked)
+    assert walk.walking and button.disabled
+    assert not walk.start(lambda: ran.append("prepared again"), lambda: ran.append("second"))
+    release.set()
+    until(lambda: not walk.walking, 30, what="the walk ending")
+    until(lambda: ended == [False], 30, what="on_end, after the button came back")
+    assert ran == ["prepared", "first"] and not button.disabled
+
+    def fails() -> None:
+        raise RuntimeError("boom")
+
+    assert walk.start(lambda: None, fails)  # the last one ended: a new one may start
+    until(lambda: len(ended) == 2, 30, what="on_end after a walk that raised")
+    assert not walk.walking and not button.disabled
+
+    def bad_prepare() -> None:
+        raise ValueError("no state")
+
+    with pytest.raises(ValueError):
+        walk.start(bad_prepare, lambda: ran.append("never"))
+    assert not walk.walking and not button.disabled and "never" not in ran
+    assert len(ended) == 2  # nothing walked, nothing ended
+
+
+def test_a_failed_walk_says_what_happened_in_words() -> None:
+    assert failure_text(RuntimeError("database away")) == "database away"
+    assert "worker process died" in failure_text(BrokenProcessPool("terminated abruptly"))
+    assert "stopping" in failure_text(CancelledError())
+    assert failure_text(KeyError()) == "KeyError"

@@ -58,6 +58,7 @@ from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.stamp import made_by, science_stamp
+from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.plots import landscape_image
@@ -314,6 +315,10 @@ class LiveSession:
             self.land_progress = gui.add_progress_bar(0.0, visible=False)
             self.land_text = gui.add_markdown("")
             self.land_image = gui.add_image(np.full((8, 8, 3), 255, dtype=np.uint8), visible=False)
+        self.check_walk = TabWalk(self.check_button, "jitter-check", on_end=self._show_check)
+        self.landscape_walk = TabWalk(
+            self.land_button, "landscape", on_end=self._landscape_walk_ended
+        )
 
         act = self._signed_in_to
         for control in self._episode_controls():
@@ -478,13 +483,17 @@ class LiveSession:
             self._landscape = None
             self._landscape_for = None  # one still being walked is the other patient's
         self.land_image.visible = False
-        self.land_text.content = ""
-        self.land_button.disabled = False
         self.land_progress.visible = False
+        # One still walking keeps its button disabled until it ends (``TabWalk``).
+        self.land_text.content = (
+            "the last patient's landscape is still being walked (it will be kept); "
+            "Compute comes back when it ends"
+            if self.landscape_walk.walking
+            else ""
+        )
         with self._lock:
             self._checked = self._check_outcome = None  # one being walked is the other's
         self._show_check()
-        self.check_button.disabled = False
         self._load_profile()
         self._follow_active_job()
         self.rerun()
@@ -1074,26 +1083,25 @@ class LiveSession:
             self.notify("Cannot check", str(exc), error=True)
             return
         row = self.patient_row()
-        with self._lock:
-            self._checked, self._check_outcome = check, None
-            self._checked_who = row.code if row is not None else "demo patient"
-        self.check_button.disabled = True
-        self._show_check()
+
+        def prepare() -> None:
+            with self._lock:
+                self._checked, self._check_outcome = check, None
+                self._checked_who = row.code if row is not None else "demo patient"
+            self._show_check()
 
         def work() -> None:
             try:
-                outcome = walk_check(check, self.ctx.jobs.walk)
+                outcome: JitterOutcome | Exception = walk_check(check, self.ctx.jobs.walk)
             except Exception as exc:
                 log.exception("jitter check failed")
                 outcome = exc
             with self._lock:
-                if self._checked is not check:  # another patient, or a newer check
-                    return
-                self._check_outcome = outcome
+                if self._checked is check:  # not another patient's since
+                    self._check_outcome = outcome
             self._show_check()
-            self.check_button.disabled = False
 
-        threading.Thread(target=work, name="exogait-jitter-check", daemon=True).start()
+        self.check_walk.start(prepare, work)
 
     def _show_check(self) -> None:
         """The check's line, from its state (written under the lock, so that a control
@@ -1101,11 +1109,15 @@ class LiveSession:
         with self._lock:
             check, outcome, who = self._checked, self._check_outcome, self._checked_who
             if check is None:
-                text = ""
+                text = (
+                    "the last patient's check is still walking; Check comes back when it ends"
+                    if self.check_walk.walking
+                    else ""
+                )
             elif outcome is None:
                 text = f"walking {check.runs} runs on the job runner…"
             elif isinstance(outcome, Exception):
-                text = f"**The check failed:** {outcome}"
+                text = f"**The check failed:** {failure_text(outcome)}"
             else:
                 text = f"{who}: {self._check_caption(outcome)}"
                 try:
@@ -1145,13 +1157,14 @@ class LiveSession:
             self.notify("Cannot compute", str(exc), error=True)
             return
         asked = object()  # another patient chosen meanwhile: this one is no longer shown
-        with self._lock:
-            self._landscape_for = asked
-        self.land_button.disabled = True
-        self.land_progress.visible = True
-        self.land_progress.value = 0.0
         n = len(spec.ks) * len(spec.ts)
-        self.land_text.content = f"walking {n} episodes on the job runner…"
+
+        def prepare() -> None:
+            with self._lock:
+                self._landscape_for = asked
+            self.land_progress.visible = True
+            self.land_progress.value = 0.0
+            self.land_text.content = f"walking {n} episodes on the job runner…"
 
         def current() -> bool:
             with self._lock:
@@ -1173,13 +1186,16 @@ class LiveSession:
             except Exception as exc:
                 log.exception("landscape failed")
                 if current():
-                    self.land_text.content = f"**The landscape failed:** {exc}"
-            finally:
-                if current():  # (a newer request, for another patient, may be walking)
-                    self.land_button.disabled = False
-                    self.land_progress.visible = False
+                    self.land_text.content = f"**The landscape failed:** {failure_text(exc)}"
 
-        threading.Thread(target=work, name="exogait-landscape", daemon=True).start()
+        self.landscape_walk.start(prepare, work)
+
+    def _landscape_walk_ended(self) -> None:
+        self.land_progress.visible = False
+        with self._lock:
+            for_another = self._landscape_for is None  # the patient changed while it walked
+        if for_another:
+            self.land_text.content = ""  # (it said the last patient's was still walking)
 
     def _redraw_landscape(self) -> None:
         landscape = self._landscape
