@@ -999,3 +999,17 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
         f"{API}/patients", content=huge, headers={"content-type": "application/json"}
     )
     assert r.status_code == 413 and r.json()["detail"] == "the request body is over 1024 kB"
+
+    def chunked(body: bytes) -> Iterator[bytes]:  # no Content-Length: read as it comes
+        yield from (body[i : i + 65536] for i in range(0, len(body), 65536))
+
+    # ... and so is a chunked one once 1 MiB of it has come, token or not: FastAPI would read
+    # the whole body before it checks the token
+    for client in (c["anonymous"], c["alice"]):
+        r = client.post(f"{API}/patients", content=chunked(huge),
+                        headers={"content-type": "application/json"})  # fmt: skip
+        assert r.status_code == 413 and r.json()["detail"] == "the request body is over 1024 kB"
+    small = b'{"code": "CH1", "mass_kg": 70, "height_m": 1.7}'
+    r = c["alice"].post(f"{API}/patients", content=chunked(small),
+                        headers={"content-type": "application/json"})  # fmt: skip
+    assert r.status_code == 201, r.text

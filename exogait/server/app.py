@@ -75,6 +75,7 @@ RETRY_AFTER_S = 30
 MAX_BODY_BYTES = 1 << 20
 """The largest request body (1 MiB; a profile or a job spec is under 2 kB): a larger one is
 refused before it is read, rather than parsed and then found invalid."""
+TOO_BIG = f"the request body is over {MAX_BODY_BYTES // 1024} kB"
 FIELD_FIRST = re.compile(r"^([a-z][a-z0-9_]*(?:\.[a-z0-9_]+)*) (?:must|is|has|needs)\b")
 """A storage-layer message that starts with the name of its field ("mass_kg must be ...")."""
 
@@ -222,27 +223,40 @@ Limit = Annotated[int | None, Query(ge=1, le=validate.MAX_LIST, description="at 
 
 
 class BodyLimit:
-    """ASGI middleware: 413 for a request whose Content-Length exceeds ``MAX_BODY_BYTES``.
-    (A chunked body has no length to check; FastAPI still reads it whole.)"""
+    """ASGI middleware: 413 for a request body over ``MAX_BODY_BYTES``, before any of it is
+    read when its Content-Length says so, else (a chunked body) as soon as that much has come:
+    FastAPI reads a body whole, before it checks the token."""
 
     def __init__(self, app: Any) -> None:
         self.app = app
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
-        if scope["type"] == "http":
-            length = dict(scope["headers"]).get(b"content-length", b"0")
-            too_big = not length.isdigit() or int(length) > MAX_BODY_BYTES
-            if too_big:
-                body = json.dumps(
-                    {"detail": f"the request body is over {MAX_BODY_BYTES // 1024} kB"}
-                ).encode()
-                await send({"type": "http.response.start", "status": 413, "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                ]})  # fmt: skip
-                await send({"type": "http.response.body", "body": body})
-                return
-        await self.app(scope, receive, send)
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        length = dict(scope["headers"]).get(b"content-length", b"0")
+        if not length.isdigit() or int(length) > MAX_BODY_BYTES:
+            body = json.dumps({"detail": TOO_BIG}).encode()
+            await send({"type": "http.response.start", "status": 413, "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(body)).encode()),
+            ]})  # fmt: skip
+            await send({"type": "http.response.body", "body": body})
+            return
+        received = 0
+
+        async def receive_at_most() -> dict[str, Any]:
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > MAX_BODY_BYTES:
+                    # FastAPI passes an HTTPException raised while it reads the body on to
+                    # the app's handler, which answers it like any other error.
+                    raise HTTPException(413, TOO_BIG)
+            return message
+
+        await self.app(scope, receive_at_most, send)
 
 
 def create_app(
