@@ -15,6 +15,8 @@ from pathlib import Path
 import httpx
 
 from exogait.server.bench import free_port
+from exogait.sessions import open_database
+from exogait.sessions.users import create_user
 
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 
@@ -28,14 +30,14 @@ def until(condition: Callable[[], object], seconds: float, what: str) -> None:
 
 
 def add_user(db_url: str, name: str, role: str) -> str:
-    out = subprocess.run(
-        [EXOGAIT, "users", "add", name, "--role", role, "--db", db_url],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    )
-    return out.stdout.strip().splitlines()[-1]
+    """A user of the database (migrated first if new) and their API token, made here rather
+    than by ``exogait users add`` (its own tests are in test_cli.py): a fixture makes up to
+    three per test, and a process each would cost seconds."""
+    database = open_database(db_url)
+    try:
+        return create_user(database, name, role)[1]
+    finally:
+        database.close()
 
 
 @dataclass
