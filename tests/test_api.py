@@ -118,7 +118,15 @@ def test_an_admin_makes_and_hands_over_patients_for_clinicians(stack) -> None:
     assert c["alice"].get(f"{API}/patients/{pid}").status_code == 404
     assert c["bob"].get(f"{API}/patients/{pid}").status_code == 200
     gone = c["root"].patch(f"{API}/patients/{pid}", json={"owner_id": 10**6})
-    assert gone.status_code == 404
+    assert gone.status_code == 422 and gone.json()["detail"] == [
+        {
+            "field": "owner_id",
+            "message": "owner_id must be an existing user: there is no user 1000000",
+            "type": "invalid",
+        }
+    ]
+    made = c["root"].post(f"{API}/patients", json=body | {"code": "HO-3", "owner_id": 10**6})
+    assert made.status_code == 422 and made.json()["detail"][0]["field"] == "owner_id"
 
 
 def test_health_and_docs_need_no_token(stack) -> None:

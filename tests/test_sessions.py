@@ -462,7 +462,7 @@ def test_an_admin_hands_a_patient_to_another_clinician(db: Database) -> None:
     with pytest.raises(Conflict, match="'P-001' is already used"):  # found mid-transaction
         patients.update_patient(db, root, patient.id, owner_id=bob.id, notes="x")
     assert patients.get_patient(db, alice, patient.id).notes == "left hemiparesis"  # all or none
-    with pytest.raises(NotFound, match="no user 999"):
+    with pytest.raises(Invalid, match="owner_id must be an existing user: there is no user 999"):
         patients.update_patient(db, root, patient.id, owner_id=999)
     # The new code is checked against the new clinician's codes, not the old one's.
     new_patient(db, alice, code="P-002")
@@ -483,9 +483,10 @@ def test_an_admin_hands_a_patient_to_another_clinician(db: Database) -> None:
     assert last.old == {"code": "P-001", "owner_id": alice.id}
     assert last.new == {"code": "P-002", "owner_id": bob.id}
     users.revoke_token(db, "alice")
-    with pytest.raises(Invalid, match="owner_id: user 'alice' is revoked"):
+    with pytest.raises(Invalid, match="owner_id must be an active user: 'alice' is revoked"):
         patients.update_patient(db, root, patient.id, owner_id=alice.id)
-    with pytest.raises(Invalid, match="owner_id: user 'alice' is revoked"):  # made for her: alike
+    # made for her: alike
+    with pytest.raises(Invalid, match="owner_id must be an active user: 'alice' is revoked"):
         patients.create_patient(db, root, code="P-9", mass_kg=70, height_m=1.7, owner_id=alice.id)
 
 

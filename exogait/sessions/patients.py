@@ -140,10 +140,12 @@ def _code_taken(session: Session, owner_id: int, code: str, *, other_than: int |
 
 def _check_new_owner(session: Session, owner_id: int) -> None:
     owner = session.get(User, owner_id)
+    # A field of the request, not the resource it names: 422 for both, naming owner_id.
     if owner is None:
-        raise NotFound(f"no user {owner_id}")
+        raise Invalid(f"owner_id must be an existing user: there is no user {owner_id}")
     if owner.revoked_at is not None:
-        raise Invalid(f"owner_id: user {owner.name!r} is revoked and could not see the patient")
+        raise Invalid(f"owner_id must be an active user: {owner.name!r} is revoked and could "
+                      "not see the patient")  # fmt: skip
 
 
 def _duplicate(code: str) -> Conflict:
