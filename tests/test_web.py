@@ -299,6 +299,29 @@ def test_moving_k_walks_a_new_episode_and_playback_streams(live: dict, browser: 
     page.context.close()
 
 
+def test_a_number_typed_beyond_a_sliders_range_is_refused_not_walked(
+    live: dict, browser: Browser
+) -> None:
+    """The box beside a slider sends what is typed, 5 for k whose slider ends at 3, until it
+    loses focus (then the browser clamps it): that is not walked, and the page says why."""
+    page = open_page(browser, live["url"], live["tokens"]["alice"])
+    first = wait_for_episode(page)
+    box = text_box(page, "k").and_(page.locator(".mantine-NumberInput-input"))
+    box.fill("5")
+    box.press("Enter")
+    expect(page.get_by_text("Cannot walk: k must be in [0.5, 3], got 5")).to_be_visible(
+        timeout=SLOW_MS
+    )
+    expect(page.get_by_text(re.compile(r"^Cost R = .*Walked: k 5\.00"))).to_have_count(0)
+    box.fill("1.6")
+    box.press("Enter")
+    expect(page.get_by_text(re.compile(r"^Cost R = .*Walked: k 1\.60,"))).to_be_visible(
+        timeout=SLOW_MS
+    )
+    assert "Walked: k 1.53," in first, first
+    page.context.close()
+
+
 def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_controls(
     live: dict, browser: Browser
 ) -> None:
@@ -484,7 +507,12 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
         set_number(first, "mass (kg)", typed)  # never clamped or kept from before: refused
         first.get_by_role("button", name="Add patient").click()
         expect(first.get_by_text(message)).to_be_visible(timeout=SLOW_MS)
+    set_number(first, "height (m)", "2,5")  # both boxes wrong: both said at once
+    first.get_by_role("button", name="Add patient").click()
+    expect(first.get_by_text("mass (kg): 'abc' is not a number; height (m) must be in "
+                             "[1.4, 2.1], got 2.5")).to_be_visible(timeout=SLOW_MS)  # fmt: skip
     set_number(first, "mass (kg)", "80")
+    set_number(first, "height (m)", "1,75")  # a decimal comma
     first.get_by_role("button", name="Add patient").click()
     expect(labelled(first, "Patient")).to_have_value(re.compile(r"^C001 \(#\d+, 80 kg, 1.75 m\)"))
     expect(first.get_by_text("no saved profile")).to_be_visible(timeout=SLOW_MS)
@@ -513,9 +541,15 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     for _ in range(2):
         slope.press("ArrowRight")  # 6 -> 7 degrees
     expect(slope).to_have_attribute("aria-valuenow", "7")
+    moved = re.escape(
+        "; weights scaled to the sliders (same ratios). The controls have moved "
+        "from it: Download exports this version; Save settings saves the controls"
+    )
+    line = page.get_by_text(re.compile(r"^profile version 1 \(active.*loaded" + moved + "$"))
+    expect(line).to_be_visible(timeout=SLOW_MS)
     page.get_by_role("button", name="Save settings as profile").click()
     expect(
-        page.get_by_text(re.compile(r"^profile version 2 \(active.*these settings"))
+        page.get_by_text(re.compile(r"^profile version 2 \(active.*these settings$"))
     ).to_be_visible(timeout=SLOW_MS)
     v2 = httpx.get(f"{base}/2", headers=headers).json()
     assert (v2["k"], v2["t"], v2["slope_deg"], v2["gait"]) == (
@@ -711,8 +745,11 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     x = list(range(len(job["history"])))
     assert [c["n"] for c in drawn_curves(page)] == [len(x)] * 4
     assert page.get_by_role("button", name="Cancel").is_disabled()
-    # its best gait so far may still be kept
+    # its best gait so far may still be kept, and the line says which it is
     expect(page.get_by_role("button", name="Save as profile")).to_be_enabled()
+    expect(job_text).to_have_text(re.compile(
+        rf"^job {job_id}: cancelled, best so far \[k, t\] = \[-?[0-9.]+, -?[0-9.]+\] "
+        r"\(update \d+, cost [0-9.]+\): Save as profile stores it$"))  # fmt: skip
     page.context.close()
 
 

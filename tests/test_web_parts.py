@@ -21,8 +21,15 @@ from exogait.server.landscape import LandscapeCache, LandscapeSpec
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
+from exogait.web.plots import landscape_image, landscape_title
 from exogait.web.scene import Pose, _convex_hull
-from exogait.web.session import LiveSession, typed_number
+from exogait.web.session import (
+    LiveSession,
+    episode_summary,
+    slider_value,
+    step_table,
+    typed_number,
+)
 
 SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
 
@@ -172,6 +179,9 @@ def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
         # t = -0.3 is a backward step: it does not walk; t = 0.1 does.
         assert not land.completed[0].any() and land.completed[1].all()
         assert cache.get(spec) is land and cache.cached(spec) is land
+        assert landscape_title(spec) == "cost, 1 step on 6 deg (grey: fell, darker: costlier)"
+        picture = landscape_image(land, [(1.2, 0.0), (1.5, 0.1)], (2.0, 0.1), best=(1.5, 0.1))
+        assert picture.shape == (440, 560, 3) and picture.dtype == np.uint8
         # A computation that fails (its caller gave up) is not cached and leaves nothing held.
         other = LandscapeSpec(spec.base, ks=(1.0, 1.5), ts=(0.0, 0.1))
 
@@ -260,6 +270,12 @@ def test_proxy_answers_503_when_the_live_view_is_unreachable(tmp_path) -> None:
         ("2.0", True, "rollouts K must be a whole number, got 2.0"),  # as the REST API
         ("1e400", False, "rollouts K must be finite"),
         ("11", True, "rollouts K must be in [2, 10], got 11"),
+        ("7,5", False, 7.5),  # a decimal comma, as clinics in much of Europe write it
+        ("-0,5", False, "rollouts K must be in [2, 10], got -0.5"),
+        ("1,000", False, 1.0),  # (read as a decimal comma: no box here takes thousands)
+        ("7,5", True, "rollouts K must be a whole number, got 7,5"),
+        ("1,5,0", False, "rollouts K: '1,5,0' is not a number"),
+        ("1.5,0", False, "rollouts K: '1.5,0' is not a number"),
     ],
 )
 def test_a_typed_number_is_a_plain_number_in_range(typed: str, integer: bool, expected) -> None:
@@ -335,3 +351,46 @@ def test_a_failed_walk_says_what_happened_in_words() -> None:
     assert "worker process died" in failure_text(BrokenProcessPool("terminated abruptly"))
     assert "stopping" in failure_text(CancelledError())
     assert failure_text(KeyError()) == "KeyError"
+
+
+def test_a_slider_value_is_refused_outside_its_range() -> None:
+    """The box beside a viser slider sends what is typed, beyond the slider's ends too."""
+    k = SimpleNamespace(label="k", min=0.5, max=3.0, value=5.0)
+    with pytest.raises(ValueError, match=re.escape("k must be in [0.5, 3], got 5")):
+        slider_value(k)
+    k.value = 3.0
+    assert slider_value(k) == 3.0
+    steps = SimpleNamespace(label="steps N", min=1, max=20, value=2.5)
+    with pytest.raises(ValueError, match="steps N must be a whole number, got 2.5"):
+        slider_value(steps, integer=True)
+    steps.value = 7
+    assert slider_value(steps, integer=True) == 7
+    with pytest.raises(ValueError, match="steps N must be finite, got nan"):
+        slider_value(SimpleNamespace(label="steps N", min=1, max=20, value=float("nan")))
+
+
+def test_the_step_table_says_whose_weight_its_percentages_are_of() -> None:
+    """A clinician reads "% BW" as the patient's own weight; the model's is the whole HEHA's."""
+    result = run_episode(SHORT)
+    total = result.body_mass_kg
+    assert total > SHORT.patient.mass_kg + 5  # the exoskeleton is in it
+    step = result.steps[0]
+    assert step.crutch_load_bw == pytest.approx(step.crutch_load_n / (total * 9.81))
+    table = step_table(result)
+    assert table.endswith(
+        f"% BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
+        f"crutches carry); of the patient's own 75 kg it is {total / 75:.2f} times as much."
+    )
+
+
+def test_the_summary_says_when_no_step_was_stable_to_average_the_load_over() -> None:
+    falls = run_episode(EpisodeSpec(fixed_step_m=0.6, slope_deg=18.0, n_steps=2, record=False))
+    assert falls.m == 0, falls.m  # (test_episode.py: an absurd gait falls by physics)
+    summary = episode_summary(falls)
+    assert "**0/2** stable steps, no stable step to average the crutch load over — stopped: " in (
+        summary
+    )
+    walks = run_episode(SHORT)
+    assert f"mean crutch load {walks.mean_crutch_load_n:.1f} N over the stable steps" in (
+        episode_summary(walks)
+    )

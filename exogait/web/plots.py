@@ -6,17 +6,25 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from exogait.server.landscape import Landscape, cell_edges
+from exogait.server.landscape import Landscape, LandscapeSpec, cell_edges
+
+
+def landscape_title(spec: LandscapeSpec) -> str:
+    n = spec.base.n_steps
+    return (f"cost, {n} step{'s' if n != 1 else ''} on {spec.base.slope_deg:g} deg "
+            "(grey: fell, darker: costlier)")  # fmt: skip
 
 
 def landscape_image(
     landscape: Landscape,
     path: Sequence[tuple[float, float]] = (),
     current: tuple[float, float] | None = None,
+    best: tuple[float, float] | None = None,
     size_px: tuple[int, int] = (560, 440),
 ) -> np.ndarray:
     """RGB image (h, w, 3) of the cost over the (k, t) grid: cells that walked all N steps on
-    one colour scale, cells that fell in grey; the PI^2 path and the current gait on top."""
+    one colour scale, cells that fell in grey (darker: costlier, mostly sooner); the PI^2
+    path, its best gait so far (what "Save as profile" saves) and the current gait on top."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -37,15 +45,14 @@ def landscape_image(
     if len(path):
         p = np.array(path)
         ax.plot(p[:, 0], p[:, 1], "-o", color="r", ms=3, lw=1.2, label="PI² path")
-        ax.plot(p[-1, 0], p[-1, 1], "*", color="r", ms=12, mec="k")
+    if best is not None:
+        ax.plot(*best, "*", color="r", ms=12, mec="k", label="best so far")
     if current is not None:
         ax.plot(*current, "P", color="w", mec="k", ms=10, label="current gait")
     ax.set_xlabel("k")
     ax.set_ylabel("t (m)")
-    ax.set_title(
-        f"cost, {spec.base.n_steps} steps on {spec.base.slope_deg:g} deg (grey: fell)", fontsize=9
-    )
-    if len(path) or current is not None:
+    ax.set_title(landscape_title(spec), fontsize=9)
+    if len(path) or current is not None or best is not None:
         ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     canvas.draw()

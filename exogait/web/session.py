@@ -112,6 +112,12 @@ def step_table(result: EpisodeResult) -> str:
             f"| {_fmt(s.pitch_variance_deg2, 2)} | {_fmt(100 * s.z_com_m)} "
             f"| {_fmt(s.g_m, 3)} | {_fmt(s.h_m, 3)} |"
         )
+    # A clinician reads "BW" as the patient's own weight, about a third less than this one.
+    total, own = result.body_mass_kg, result.spec.patient.mass_kg
+    rows.append(
+        f"\n% BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
+        f"crutches carry); of the patient's own {own:g} kg it is {total / own:.2f} times as much."
+    )
     return "\n".join(rows)
 
 
@@ -127,15 +133,18 @@ def episode_summary(result: EpisodeResult) -> str:
         else f"k {spec.k:.2f}, t {spec.t:.3f} m"
     )
     w = spec.weights
+    load = result.mean_crutch_load_n
+    mean = (f"mean crutch load {load:.1f} N over the stable steps" if math.isfinite(load)
+            else "no stable step to average the crutch load over")  # fmt: skip
     return (
-        f"Cost R = **{result.cost:.4f}** ({spec.cost_form}), {walked}, mean crutch load "
-        f"{_fmt(result.mean_crutch_load_n)} N{fall}. Walked: {gait}, {spec.slope_deg:g} deg, "
-        f"weights {w.w1:.2f} / {w.w2:.2f} / {w.w3:.2f}"
+        f"Cost R = **{result.cost:.4f}** ({spec.cost_form}), {walked}, {mean}{fall}. "
+        f"Walked: {gait}, {spec.slope_deg:g} deg, weights {w.w1:.2f} / {w.w2:.2f} / {w.w3:.2f}"
     )
 
 
 WHOLE = re.compile(r"[+-]?[0-9]+")
 DECIMAL = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+DECIMAL_COMMA = re.compile(r"[+-]?[0-9]+,[0-9]+")
 
 
 def typed_number(
@@ -154,20 +163,40 @@ def typed_number(
     text = str(handle.value).strip()
     if not text:
         raise ValueError(f"{label}: give a number")
+    # A decimal comma ("75,5") as much of Europe writes it; no box here takes thousands.
+    number = text.replace(",", ".") if DECIMAL_COMMA.fullmatch(text) else text
     # Plain ASCII decimals only: Python's float() also takes "1_0" and other scripts' digits.
-    if not (WHOLE if integer else DECIMAL).fullmatch(text):
-        if integer and DECIMAL.fullmatch(text):
+    if not (WHOLE if integer else DECIMAL).fullmatch(number):
+        if integer and DECIMAL.fullmatch(number):
             raise ValueError(f"{label} must be a whole number, got {text}")
         raise ValueError(f"{label}: {text!r} is not a number")
-    x = int(text) if integer else float(text)
+    x = int(number) if integer else float(number)
     if low_open and x <= low:
         raise ValueError(f"{label} must be in ({low:g}, {high:g}], got {text}")
     return in_range(label, x, low, high)
 
 
+def slider_value(handle: Any, *, integer: bool = False) -> float:
+    """A slider's value, refused (``ValueError`` naming the slider) outside its range or, for
+    ``integer``, not whole: the number box beside the slider takes whatever is typed and sends
+    it as typed (the thumb stops at the end) until the box loses focus."""
+    value = in_range(handle.label, handle.value, handle.min, handle.max)
+    if integer and value != int(value):
+        raise ValueError(f"{handle.label} must be a whole number, got {value:g}")
+    return value
+
+
 def _ranged(handle: Any) -> bool:
     """Whether a control has a min and a max (a slider), not a checkbox."""
     return getattr(handle, "min", None) is not None and getattr(handle, "max", None) is not None
+
+
+def _shows(handle: Any, value: Any) -> bool:
+    """Whether a control still shows ``value``: a slider within half its step of it (the
+    browser may send the value back rounded to the step)."""
+    if _ranged(handle):
+        return abs(float(handle.value) - float(value)) <= 0.5 * float(handle.step) + 1e-9
+    return bool(handle.value == value)
 
 
 class LiveSession:
@@ -207,6 +236,8 @@ class LiveSession:
         self._redrawing = self._redraw_again = False
         self._choosing_version = False
         self._shown_profile: Any = None
+        # The shown version's line: the version, what was done, notes, and the controls' values.
+        self._profile_shown: tuple[Any, str, list[str], list[tuple[Any, Any]]] | None = None
         self._version_labels: dict[str, int] = {}
         self._build_gui()
         ctx.jobs.add_listener(self._job_queued)
@@ -407,16 +438,16 @@ class LiveSession:
         return row.body() if row is not None else Patient()
 
     def weights(self) -> CostWeights:
-        return CostWeights(float(self.w1.value), float(self.w2.value), float(self.w3.value))
+        return CostWeights(*(slider_value(w) for w in (self.w1, self.w2, self.w3)))
 
     def episode_spec(self) -> EpisodeSpec:
-        """The episode the controls describe."""
+        """The episode the controls describe (``ValueError`` if a slider is out of range)."""
         return EpisodeSpec(
-            k=float(self.k.value),
-            t=float(self.t.value),
-            slope_deg=float(self.slope.value),
-            n_steps=int(self.n_steps.value),
-            fixed_step_m=float(self.fixed_m.value) if self.fixed.value else None,
+            k=slider_value(self.k),
+            t=slider_value(self.t),
+            slope_deg=slider_value(self.slope),
+            n_steps=int(slider_value(self.n_steps, integer=True)),
+            fixed_step_m=slider_value(self.fixed_m) if self.fixed.value else None,
             patient=self.patient_body(),
             weights=self.weights(),
         )
@@ -431,6 +462,7 @@ class LiveSession:
     def rerun(self) -> None:
         """Walk the episode of the current controls now (abandoning one in progress)."""
         self._show_check()  # says so if the check shown is of other settings now
+        self._show_profile_line()  # and the profile's line, if they moved from it
         try:
             spec = self.episode_spec()
         except ValueError as exc:  # e.g. all three weights at zero
@@ -456,9 +488,19 @@ class LiveSession:
 
     def _add_patient(self) -> None:
         """A new patient of this clinician, from the form; shown at once."""
+        numbers, errors = [], []
+        boxes = ((self.new_mass, "mass (kg)", MASS_RANGE_KG),
+                 (self.new_height, "height (m)", HEIGHT_RANGE_M))  # fmt: skip
+        for box, label, (low, high) in boxes:
+            try:
+                numbers.append(typed_number(box, label, low, high))
+            except ValueError as exc:
+                errors.append(str(exc))
+        if errors:  # both boxes' errors at once, not one after the other
+            self.notify("Patient not added", "; ".join(errors), error=True)
+            return
+        mass, height = numbers
         try:
-            mass = typed_number(self.new_mass, "mass (kg)", *MASS_RANGE_KG)
-            height = typed_number(self.new_height, "height (m)", *HEIGHT_RANGE_M)
             p = patient_store.create_patient(
                 self.ctx.db, self.user, code=self.new_code.value.strip(), mass_kg=mass,
                 height_m=height,
@@ -527,6 +569,7 @@ class LiveSession:
             self._choosing_version = False
         self.make_active.disabled = profile is None or profile.is_active
         if profile is None:
+            self._profile_shown = None
             self.profile_text.content = error
             return
         gait = profile.gait
@@ -550,6 +593,7 @@ class LiveSession:
         if fixed is not None:
             values.append((self.fixed_m, float(fixed)))
         self._loading_profile = True
+        shown: list[tuple[Any, Any]] = []
         try:
             with self.client.atomic():
                 for handle, value in values:
@@ -557,9 +601,25 @@ class LiveSession:
                     if clamped != value:
                         notes.append(f"{handle.label} {value:g} shown as {clamped:g}")
                     handle.value = clamped
+                    shown.append((handle, clamped))
         finally:
             self._loading_profile = False
-        self.profile_text.content = self._profile_line(profile, what, notes)
+        self._profile_shown = (profile, what, notes, shown)
+        self._show_profile_line()
+
+    def _show_profile_line(self) -> None:
+        """The shown version's line, saying so once the controls have moved from it: the
+        download exports the version, not the controls."""
+        if self._profile_shown is None:
+            return
+        profile, what, notes, shown = self._profile_shown
+        line = self._profile_line(profile, what, notes)
+        if not all(_shows(handle, value) for handle, value in shown):
+            line += (
+                ". **The controls have moved from it**: Download exports this version; "
+                "Save settings saves the controls"
+            )
+        self.profile_text.content = line
 
     @staticmethod
     def _version_label(profile: Any) -> str:
@@ -1022,6 +1082,12 @@ class LiveSession:
                     f", learned [k, t] = [{k:.3f}, {t:.3f}] (update {result['update']}, "
                     f"cost {result['evaluation']['cost']:.4f})"
                 )
+            elif ended and best is not None and walked:  # stopped before its result
+                k, t = best["theta"]
+                detail += (
+                    f", best so far [k, t] = [{k:.3f}, {t:.3f}] (update {best['index']}, "
+                    f"cost {best['cost']:.4f}): Save as profile stores it"
+                )
             if ended and best is not None and not walked:
                 detail += "; its best gait fell: nothing to save"
             self.job_text.content = f"job {job_id}: {status}{detail}"
@@ -1204,7 +1270,7 @@ class LiveSession:
         with self._lock:
             path = [tuple(e["theta"]) for e in self.job_events if e["type"] == "update"]
         current = (float(self.k.value), float(self.t.value))
-        self.land_image.image = landscape_image(landscape, path, current)
+        self.land_image.image = landscape_image(landscape, path, current, self.best_theta())
         self.land_image.visible = True
         self.land_text.content = self._landscape_caption(landscape.spec)
 
