@@ -568,7 +568,7 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     ]
     # Back to version 1: it is put on the controls, then made the active one again.
     versions = labelled(page, "profile")
-    expect(versions).to_have_value(re.compile(r"^v2, active: k 1.7, t 0.05 m, 7 deg"))
+    expect(versions).to_have_value(re.compile(r"^v2, active: k 1.70, t 0.050 m, 7 deg"))
     versions.click()
     page.get_by_role("option", name=re.compile(r"^v1: ")).click()
     expect(slider_thumb(page, "slope (deg)")).to_have_attribute("aria-valuenow", "6")

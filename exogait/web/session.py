@@ -625,7 +625,7 @@ class LiveSession:
     def _version_label(profile: Any) -> str:
         active = ", active" if profile.is_active else ""
         return (
-            f"v{profile.version}{active}: k {profile.k:.3g}, t {profile.t:.3g} m, "
+            f"v{profile.version}{active}: k {profile.k:.2f}, t {profile.t:.3f} m, "
             f"{profile.slope_deg:g} deg ({profile.created_at:%Y-%m-%d})"
         )
 
