@@ -378,7 +378,7 @@ def test_the_step_table_says_whose_weight_its_percentages_are_of() -> None:
     assert step.crutch_load_bw == pytest.approx(step.crutch_load_n / (total * 9.81))
     table = step_table(result)
     assert table.endswith(
-        f"% BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
+        f"%BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
         f"crutches carry); of the patient's own 75 kg it is {total / 75:.2f} times as much."
     )
 

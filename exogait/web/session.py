@@ -102,7 +102,8 @@ def _fmt(x: float | None, digits: int = 1) -> str:
 def step_table(result: EpisodeResult) -> str:
     """The per-step table (markdown): stable, crutch load, pitch variance, Z_com, g, h."""
     rows = [
-        "| step | swing | stable | load N | load % BW | Vp deg² | Z_com cm | g m | h m |",
+        # Lengths in cm with one decimal (1 mm), so that the panel's narrow columns stay apart.
+        "| step | swing | stable | load N | %BW | Vp deg² | Z_com cm | g cm | h cm |",
         "|---:|:---:|:---:|---:|---:|---:|---:|---:|---:|",
     ]
     for s in result.steps:
@@ -110,12 +111,12 @@ def step_table(result: EpisodeResult) -> str:
             f"| {s.index + 1} | {s.swing_side} | {'yes' if s.stable else 'no'} "
             f"| {_fmt(s.crutch_load_n)} | {_fmt(100 * s.crutch_load_bw)} "
             f"| {_fmt(s.pitch_variance_deg2, 2)} | {_fmt(100 * s.z_com_m)} "
-            f"| {_fmt(s.g_m, 3)} | {_fmt(s.h_m, 3)} |"
+            f"| {_fmt(100 * s.g_m)} | {_fmt(100 * s.h_m)} |"
         )
     # A clinician reads "BW" as the patient's own weight, about a third less than this one.
     total, own = result.body_mass_kg, result.spec.patient.mass_kg
     rows.append(
-        f"\n% BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
+        f"\n%BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
         f"crutches carry); of the patient's own {own:g} kg it is {total / own:.2f} times as much."
     )
     return "\n".join(rows)
