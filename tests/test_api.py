@@ -985,7 +985,7 @@ BAD_REQUESTS = [
 
 
 def test_bad_input_is_422_naming_the_field(stack) -> None:
-    _, c = stack
+    server, c = stack
     pid = make_patient(c["alice"])["id"]
     for method, path, body, field_name in BAD_REQUESTS:
         url = API + path.format(pid=pid)
@@ -1021,3 +1021,11 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
     r = c["alice"].post(f"{API}/patients", content=chunked(small),
                         headers={"content-type": "application/json"})  # fmt: skip
     assert r.status_code == 201, r.text
+    # A streamed answer reads on while it streams (for a disconnect): the job's events all
+    # come, and the server neither resets the connection nor logs an error.
+    job = c["alice"].post(f"{API}/jobs", json={"patient_id": r.json()["id"], **SMALL_JOB,
+                                               "n_updates": 2})  # fmt: skip
+    assert job.status_code == 202, job.text
+    r = c["alice"].request("GET", f"{API}/jobs/{job.json()['id']}/events", content=chunked(huge))
+    assert r.status_code == 200 and "event: end" in r.text, r.text
+    assert "ERROR" not in server.output(), server.output()

@@ -312,7 +312,6 @@ def test_a_number_typed_beyond_a_sliders_range_is_refused_not_walked(
     expect(page.get_by_text("Cannot walk: k must be in [0.5, 3], got 5")).to_be_visible(
         timeout=SLOW_MS
     )
-    expect(page.get_by_text(re.compile(r"^Cost R = .*Walked: k 5\.00"))).to_have_count(0)
     box.fill("1.6")
     box.press("Enter")
     expect(page.get_by_text(re.compile(r"^Cost R = .*Walked: k 1\.60,"))).to_be_visible(

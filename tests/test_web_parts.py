@@ -179,7 +179,7 @@ def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
         # t = -0.3 is a backward step: it does not walk; t = 0.1 does.
         assert not land.completed[0].any() and land.completed[1].all()
         assert cache.get(spec) is land and cache.cached(spec) is land
-        assert landscape_title(spec) == "cost, 1 step on 6 deg (grey: fell, darker: costlier)"
+        assert landscape_title(spec) == "cost, 1 step on 6 deg (grey: fell, darker grey: costlier)"
         picture = landscape_image(land, [(1.2, 0.0), (1.5, 0.1)], (2.0, 0.1), best=(1.5, 0.1))
         assert picture.shape == (440, 560, 3) and picture.dtype == np.uint8
         # A computation that fails (its caller gave up) is not cached and leaves nothing held.
@@ -312,10 +312,11 @@ def test_the_jitter_checks_line_says_when_a_gait_is_near_a_fall() -> None:
 
 def test_a_tab_walks_one_check_or_landscape_at_a_time() -> None:
     """A second walk is refused until the first ends, its button disabled meanwhile, and
-    given back (with ``on_end``) when the walk ends, also when it raised."""
+    given back when the walk ends (after ``on_end``, which sees it ended), also when it
+    raised; a closed tab's walk ends without a word."""
     button = SimpleNamespace(disabled=False)
     ended: list[bool] = []
-    walk = TabWalk(button, "check", on_end=lambda: ended.append(button.disabled))
+    walk = TabWalk(button, "check", on_end=lambda: ended.append(walk.walking or button.disabled))
     release, ran = threading.Event(), []
 
     def blocked() -> None:
@@ -327,7 +328,7 @@ def test_a_tab_walks_one_check_or_landscape_at_a_time() -> None:
     assert not walk.start(lambda: ran.append("prepared again"), lambda: ran.append("second"))
     release.set()
     until(lambda: not walk.walking, 30, what="the walk ending")
-    until(lambda: ended == [False], 30, what="on_end, after the button came back")
+    until(lambda: ended == [True], 30, what="on_end: the walk ended, the button not back yet")
     assert ran == ["prepared", "first"] and not button.disabled
 
     def fails() -> None:
@@ -344,6 +345,10 @@ def test_a_tab_walks_one_check_or_landscape_at_a_time() -> None:
         walk.start(bad_prepare, lambda: ran.append("never"))
     assert not walk.walking and not button.disabled and "never" not in ran
     assert len(ended) == 2  # nothing walked, nothing ended
+    closed = TabWalk(button, "check", on_end=lambda: ended.append(True), closed=lambda: True)
+    assert closed.start(lambda: None, fails)
+    until(lambda: not closed.walking, 30, what="the closed tab's walk ending")
+    assert len(ended) == 2  # no word to a tab that is gone
 
 
 def test_a_failed_walk_says_what_happened_in_words() -> None:
@@ -360,11 +365,7 @@ def test_a_slider_value_is_refused_outside_its_range() -> None:
         slider_value(k)
     k.value = 3.0
     assert slider_value(k) == 3.0
-    steps = SimpleNamespace(label="steps N", min=1, max=20, value=2.5)
-    with pytest.raises(ValueError, match="steps N must be a whole number, got 2.5"):
-        slider_value(steps, integer=True)
-    steps.value = 7
-    assert slider_value(steps, integer=True) == 7
+    assert slider_value(SimpleNamespace(label="steps N", min=1, max=20, value=7)) == 7
     with pytest.raises(ValueError, match="steps N must be finite, got nan"):
         slider_value(SimpleNamespace(label="steps N", min=1, max=20, value=float("nan")))
 

@@ -224,8 +224,9 @@ Limit = Annotated[int | None, Query(ge=1, le=validate.MAX_LIST, description="at 
 
 class BodyLimit:
     """ASGI middleware: 413 for a request body over ``MAX_BODY_BYTES``, before any of it is
-    read when its Content-Length says so, else (a chunked body) as soon as that much has come:
-    FastAPI reads a body whole, before it checks the token."""
+    read when its Content-Length says so, else (a chunked body) as soon as that much has come
+    to a route that reads it: FastAPI reads a body whole, before it checks the token. A
+    route that takes no body never reads one, and answers as it would without."""
 
     def __init__(self, app: Any) -> None:
         self.app = app
@@ -243,12 +244,14 @@ class BodyLimit:
             ]})  # fmt: skip
             await send({"type": "http.response.body", "body": body})
             return
-        received = 0
+        received, answering = 0, False
 
         async def receive_at_most() -> dict[str, Any]:
             nonlocal received
             message = await receive()
-            if message["type"] == "http.request":
+            # Once the answer has started, only a streamed one (an event stream) reads on,
+            # for a disconnect, and drops the rest: nothing is kept to count.
+            if message["type"] == "http.request" and not answering:
                 received += len(message.get("body", b""))
                 if received > MAX_BODY_BYTES:
                     # FastAPI passes an HTTPException raised while it reads the body on to
@@ -256,7 +259,12 @@ class BodyLimit:
                     raise HTTPException(413, TOO_BIG)
             return message
 
-        await self.app(scope, receive_at_most, send)
+        async def send_noting_start(message: dict[str, Any]) -> None:
+            nonlocal answering
+            answering = answering or message["type"] == "http.response.start"
+            await send(message)
+
+        await self.app(scope, receive_at_most, send_noting_start)
 
 
 def create_app(

@@ -25,17 +25,33 @@ class TabWalk:
     """Runs one walk at a time on a thread of its own, its button disabled from the click
     until the walk ends. The caller decides, from its own state, whether the result is still
     wanted when it comes (another patient may be shown by then); ``on_end`` runs after each
-    walk has ended, to say so where the tab said it was still walking."""
+    walk, once ``walking`` is False and before another walk can start, to say so where the
+    tab said it was still walking. ``closed``: the tab is gone (its controls removed), so its
+    walks end without a word."""
 
-    def __init__(self, button: Button, name: str, on_end: Callable[[], None] | None = None) -> None:
-        self.button, self.name, self.on_end = button, name, on_end
+    def __init__(
+        self,
+        button: Button,
+        name: str,
+        on_end: Callable[[], None] | None = None,
+        closed: Callable[[], bool] = lambda: False,
+    ) -> None:
+        self.button, self.name, self.on_end, self.closed = button, name, on_end, closed
+        # Held by start and by a walk's end (with on_end): a click can neither slip in
+        # between the end's steps nor have its button enabled by the end of the last walk.
         self._lock = threading.Lock()
         self._walking = False
 
     @property
     def walking(self) -> bool:
+        # A bool read, without the lock: on_end reads it while the end holds the lock.
+        return self._walking
+
+    def when_idle_or_walking(self, action: Callable[[bool], None]) -> None:
+        """Run ``action(walking)`` so that no walk starts or ends meanwhile (to write a line
+        that depends on it)."""
         with self._lock:
-            return self._walking
+            action(self._walking)
 
     def start(self, prepare: Callable[[], None], work: Callable[[], None]) -> bool:
         """Claim the tab's walk, run ``prepare`` here (the caller's state for the walk, set
@@ -46,7 +62,7 @@ class TabWalk:
             if self._walking:
                 return False
             self._walking = True
-        self.button.disabled = True
+            self.button.disabled = True
         try:
             prepare()
         except BaseException:
@@ -60,19 +76,23 @@ class TabWalk:
         try:
             work()
         except Exception:  # the work reports its own failures; this is a last resort
-            log.exception("%s failed", self.name)
+            if not self.closed():  # (a closed tab's controls refuse every write)
+                log.exception("%s failed", self.name)
         finally:
             self._end()
 
     def _end(self, ended: bool = True) -> None:
         with self._lock:
             self._walking = False
-        self.button.disabled = False
-        if ended and self.on_end is not None:
+            if self.closed():
+                return
             try:
-                self.on_end()
+                if ended and self.on_end is not None:
+                    self.on_end()
             except Exception:
                 log.exception("%s: after its end", self.name)
+            finally:
+                self.button.disabled = False
 
 
 def failure_text(exc: BaseException) -> str:

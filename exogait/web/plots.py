@@ -9,10 +9,14 @@ import numpy as np
 from exogait.server.landscape import Landscape, LandscapeSpec, cell_edges
 
 
-def landscape_title(spec: LandscapeSpec) -> str:
+def steps_on_slope(spec: LandscapeSpec) -> str:
+    """The episodes of a landscape's cells, as "6 steps on 12 deg"."""
     n = spec.base.n_steps
-    return (f"cost, {n} step{'s' if n != 1 else ''} on {spec.base.slope_deg:g} deg "
-            "(grey: fell, darker: costlier)")  # fmt: skip
+    return f"{n} step{'s' if n != 1 else ''} on {spec.base.slope_deg:g} deg"
+
+
+def landscape_title(spec: LandscapeSpec) -> str:
+    return f"cost, {steps_on_slope(spec)} (grey: fell, darker grey: costlier)"
 
 
 def landscape_image(
@@ -23,7 +27,7 @@ def landscape_image(
     size_px: tuple[int, int] = (560, 440),
 ) -> np.ndarray:
     """RGB image (h, w, 3) of the cost over the (k, t) grid: cells that walked all N steps on
-    one colour scale, cells that fell in grey (darker: costlier, mostly sooner); the PI^2
+    one colour scale, cells that fell in grey (darker grey: costlier, mostly sooner); the PI^2
     path, its best gait so far (what "Save as profile" saves) and the current gait on top."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure

@@ -61,12 +61,15 @@ from exogait.stamp import made_by, science_stamp
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
-from exogait.web.plots import landscape_image
+from exogait.web.plots import landscape_image, steps_on_slope
 from exogait.web.scene import HehaScene
 
 log = logging.getLogger("exogait.web")
 
 DEMO_PATIENT = "demo patient (75 kg, 1.75 m)"
+LANDSCAPE_STILL = (
+    "the last patient's landscape is still being walked; Compute comes back when it ends"
+)
 NO_PROFILE = "none saved yet"
 SPEEDS = ("0.25x", "0.5x", "1x", "2x")
 CURVES = (
@@ -177,14 +180,12 @@ def typed_number(
     return in_range(label, x, low, high)
 
 
-def slider_value(handle: Any, *, integer: bool = False) -> float:
-    """A slider's value, refused (``ValueError`` naming the slider) outside its range or, for
-    ``integer``, not whole: the number box beside the slider takes whatever is typed and sends
-    it as typed (the thumb stops at the end) until the box loses focus."""
-    value = in_range(handle.label, handle.value, handle.min, handle.max)
-    if integer and value != int(value):
-        raise ValueError(f"{handle.label} must be a whole number, got {value:g}")
-    return value
+def slider_value(handle: Any) -> float:
+    """A slider's value, refused (``ValueError`` naming the slider) outside its range: the
+    number box beside the slider takes whatever is typed and sends it as typed (the thumb
+    stops at the end) until the box loses focus. (viser gives an integer slider, steps N,
+    an integer, whatever was typed.)"""
+    return in_range(handle.label, handle.value, handle.min, handle.max)
 
 
 def _ranged(handle: Any) -> bool:
@@ -347,10 +348,12 @@ class LiveSession:
             self.land_progress = gui.add_progress_bar(0.0, visible=False)
             self.land_text = gui.add_markdown("")
             self.land_image = gui.add_image(np.full((8, 8, 3), 255, dtype=np.uint8), visible=False)
-        self.check_walk = TabWalk(self.check_button, "jitter-check", on_end=self._show_check)
+        closed = self._is_closed
+        self.check_walk = TabWalk(self.check_button, "jitter-check", self._show_check, closed)
         self.landscape_walk = TabWalk(
-            self.land_button, "landscape", on_end=self._landscape_walk_ended
+            self.land_button, "landscape", self._landscape_walk_ended, closed
         )
+        self.export_walk = TabWalk(self.download, "export", closed=closed)
 
         act = self._signed_in_to
         for control in self._episode_controls():
@@ -447,7 +450,7 @@ class LiveSession:
             k=slider_value(self.k),
             t=slider_value(self.t),
             slope_deg=slider_value(self.slope),
-            n_steps=int(slider_value(self.n_steps, integer=True)),
+            n_steps=int(slider_value(self.n_steps)),
             fixed_step_m=slider_value(self.fixed_m) if self.fixed.value else None,
             patient=self.patient_body(),
             weights=self.weights(),
@@ -527,12 +530,10 @@ class LiveSession:
             self._landscape_for = None  # one still being walked is the other patient's
         self.land_image.visible = False
         self.land_progress.visible = False
-        # One still walking keeps its button disabled until it ends (``TabWalk``).
-        self.land_text.content = (
-            "the last patient's landscape is still being walked (it will be kept); "
-            "Compute comes back when it ends"
-            if self.landscape_walk.walking
-            else ""
+        # One still walking keeps its button disabled until it ends (``TabWalk``), whose
+        # end clears this line: written so that the walk cannot end in between.
+        self.landscape_walk.when_idle_or_walking(
+            lambda walking: setattr(self.land_text, "content", LANDSCAPE_STILL if walking else "")
         )
         with self._lock:
             self._checked = self._check_outcome = None  # one being walked is the other's
@@ -671,7 +672,6 @@ class LiveSession:
             why = "save one first" if row else "the demo patient has none: add a patient first"
             self.notify("Not exported", f"only a saved profile is exported: {why}", True)
             return
-        self.download.disabled = True
 
         def work() -> None:
             try:
@@ -686,11 +686,9 @@ class LiveSession:
                 self.notify("Not exported", str(exc), error=True)
             except Exception as exc:
                 log.exception("gait cycle export failed")
-                self.notify("Not exported", str(exc), error=True)
-            finally:
-                self.download.disabled = False
+                self.notify("Not exported", failure_text(exc), error=True)
 
-        threading.Thread(target=work, name="exogait-export", daemon=True).start()
+        self.export_walk.start(lambda: None, work)  # one at a time: each export is logged
 
     def _save_settings(self) -> None:
         row = self.patient_row()
@@ -795,7 +793,7 @@ class LiveSession:
         if result is not None and pose.step is not None and pose.step < len(result.swing_paths):
             step = result.steps[pose.step]
             path, side = result.swing_paths[pose.step], step.swing_side
-            text = f"goal g = {step.g_m:.3f} m, h = {step.h_m:.3f} m"
+            text = f"goal g = {100 * step.g_m:.1f} cm, h = {100 * step.h_m:.1f} cm"
         self.scene.show(pose, path, side, text)
 
     # -- learning ----------------------------------------------------------------------------
@@ -1270,7 +1268,10 @@ class LiveSession:
             return
         with self._lock:
             path = [tuple(e["theta"]) for e in self.job_events if e["type"] == "update"]
-        current = (float(self.k.value), float(self.t.value))
+        try:
+            current: tuple[float, float] | None = (slider_value(self.k), slider_value(self.t))
+        except ValueError:  # a number typed beyond a slider's end: no gait, no marker
+            current = None
         self.land_image.image = landscape_image(landscape, path, current, self.best_theta())
         self.land_image.visible = True
         self.land_text.content = self._landscape_caption(landscape.spec)
@@ -1278,9 +1279,9 @@ class LiveSession:
     def _landscape_caption(self, spec: LandscapeSpec) -> str:
         row = self.patient_row()
         who = row.code if row is not None else "demo patient"
-        line = (f"{who}: {len(spec.ks)} x {len(spec.ts)} grid, {spec.base.n_steps} "
-                f"step{'s' if spec.base.n_steps != 1 else ''} on {spec.base.slope_deg:g} deg "
-                "(grey cells fell)")  # fmt: skip
+        line = (
+            f"{who}: {len(spec.ks)} x {len(spec.ts)} grid, {steps_on_slope(spec)} (grey cells fell)"
+        )
         try:
             same = self.landscape_spec() == spec
         except ValueError:  # the controls describe no episode (all weights zero)
@@ -1323,6 +1324,9 @@ class LiveSession:
             "**Signed out.** This sign-in has ended (signed out, expired, or the API token was "
             "revoked or replaced). Reload the page to sign in again."
         )
+
+    def _is_closed(self) -> bool:
+        return self._closed
 
     def close(self) -> None:
         self._closed = True
