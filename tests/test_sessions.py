@@ -893,6 +893,18 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     jobs.set_status(db, stopped.id, "cancelled")
     kept = profiles.save_job(db, alice, stopped.id)
     assert (kept.k, kept.t, kept.job_id) == (1.6, 0.12, stopped.id)  # the cheapest update
+    with pytest.raises(Conflict, match=rf"job {stopped.id} is saved already: profile version"):
+        profiles.save_job(db, alice, stopped.id)
+    # Resumed, it learns a better gait: that one saves too, as the next version.
+    jobs.set_status(db, stopped.id, "queued")
+    jobs.set_status(db, stopped.id, "running")
+    history.append({"index": 3, "theta": [1.55, 0.11], "evaluation": {"cost": 0.05, "m": 6}})
+    jobs.append_update(db, stopped.id, history[-1], {"history": history})
+    jobs.set_status(db, stopped.id, "succeeded", result=history[-1])
+    better = profiles.save_job(db, alice, stopped.id)
+    assert (better.k, better.t, better.version) == (1.55, 0.11, kept.version + 1)
+    with pytest.raises(Conflict, match=rf"is saved already: profile version {better.version} "):
+        profiles.save_job(db, alice, stopped.id)
     empty = jobs.create_job(db, root, LearnSpec(), patient_id=patient.id)
     jobs.set_status(db, empty.id, "cancelled")
     with pytest.raises(Conflict, match="cancelled or interrupted with at least one update done"):

@@ -896,7 +896,8 @@ def create_app(
         """Store the job's learned [k, t] as the patient's next profile version (active
         unless ``activate`` is false): a succeeded job's result, or the best evaluated gait of
         one cancelled or interrupted after some updates. 409 if the job has no evaluated
-        gait, if that gait fell, or if the job was saved already."""
+        gait, if that gait fell, or if that gait of the job was saved already (a job resumed
+        since, with a better gait now, saves it as the next version)."""
         activate = (body or schemas.JobSaveProfile()).activate
         p = await run_in_threadpool(
             lambda: profile_store.save_job(st.db, user, job_id, activate=activate)

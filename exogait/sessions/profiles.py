@@ -155,12 +155,15 @@ def create_version(
             if job.patient_id is not None and job.patient_id != patient.id:
                 raise Invalid(f"job {job_id} belongs to patient {job.patient_id}, not {patient.id}")
             stamp = job.stamp  # the parameters are the job's: so is their provenance
+            # A second click or a retried request: no duplicate version. The same job with
+            # another gait (resumed since, and better now) is a new version.
             saved = session.scalar(
                 select(Profile.version).where(
-                    Profile.patient_id == patient.id, Profile.job_id == job_id
+                    Profile.patient_id == patient.id, Profile.job_id == job_id,
+                    Profile.k == k, Profile.t == t,
                 )
-            )
-            if saved is not None:  # a second click or a retried request: no duplicate version
+            )  # fmt: skip
+            if saved is not None:
                 raise Conflict(
                     f"job {job_id} is saved already: profile version {saved} "
                     "(activate that version to use it again)"
@@ -275,8 +278,9 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
 
     ``NotFound`` if the actor may not see the job; ``Conflict`` unless it succeeded, was run
     for a patient, and its learned gait walked all its steps (a gait that fell is never made
-    a patient's profile: it would become the active one, and exportable), or if the job is
-    saved already (``create_version``).
+    a patient's profile: it would become the active one, and exportable), or if the job's
+    gait is saved already (``create_version``; a job resumed since, with a better gait now,
+    saves that as a new version).
     """
     job = jobs.get_job(db, actor, job_id)
     if job is None:
