@@ -365,6 +365,8 @@ def test_clinicians_see_only_their_patients(db: Database) -> None:
     assert patients.get_patient(db, alice, mine.id).notes == "checked by admin"
     made = new_patient(db, root, "A-2", owner_id=alice.id)
     assert made.owner_id == alice.id and patients.get_patient(db, alice, made.id)
+    with pytest.raises(Conflict, match="'a-2' is already used by clinician 'alice' "):
+        new_patient(db, root, "a-2", owner_id=alice.id)  # her code, not the admin's
     with pytest.raises(Forbidden):
         new_patient(db, bob, "B-9", owner_id=alice.id)
 
@@ -459,7 +461,8 @@ def test_an_admin_hands_a_patient_to_another_clinician(db: Database) -> None:
     with pytest.raises(Forbidden, match="only an admin"):
         patients.update_patient(db, alice, patient.id, owner_id=bob.id, notes="x")
     new_patient(db, bob, code="P-001")  # bob has a P-001 of his own
-    with pytest.raises(Conflict, match="'P-001' is already used"):  # found mid-transaction
+    # found mid-transaction, and named as the new clinician's
+    with pytest.raises(Conflict, match="'P-001' is already used by clinician 'bob' "):
         patients.update_patient(db, root, patient.id, owner_id=bob.id, notes="x")
     assert patients.get_patient(db, alice, patient.id).notes == "left hemiparesis"  # all or none
     with pytest.raises(Invalid, match="owner_id must be an existing user: there is no user 999"):

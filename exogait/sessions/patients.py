@@ -148,8 +148,17 @@ def _check_new_owner(session: Session, owner_id: int) -> None:
                       "not see the patient")  # fmt: skip
 
 
-def _duplicate(code: str) -> Conflict:
-    return Conflict(f"patient code {code!r} is already used by this clinician (maybe deleted)")
+def _duplicate(code: str, whose: str = "this clinician") -> Conflict:
+    return Conflict(f"patient code {code!r} is already used by {whose} (maybe deleted)")
+
+
+def _whose(session: Session, actor: User, owner_id: int) -> str:
+    """The clinician a code clash is with: the actor, or (an admin acting for someone) the
+    one named, whose codes the new one met."""
+    if owner_id == actor.id:
+        return "this clinician"
+    owner = session.get(User, owner_id)
+    return f"clinician {owner.name!r}" if owner is not None else f"user {owner_id}"
 
 
 def create_patient(
@@ -184,7 +193,7 @@ def create_patient(
             if owner != actor.id:
                 _check_new_owner(session, owner)
             if _code_taken(session, owner, fields["code"], other_than=None):
-                raise _duplicate(fields["code"])
+                raise _duplicate(fields["code"], _whose(session, actor, owner))
             patient = Patient(owner_id=owner, created_at=utcnow(), deleted_at=None, **fields)
             session.add(patient)
             session.flush()
@@ -261,7 +270,7 @@ def update_patient(
             if ("code" in changed or "owner_id" in new) and _code_taken(
                 session, owner, fields["code"], other_than=patient.id
             ):
-                raise _duplicate(fields["code"])
+                raise _duplicate(fields["code"], _whose(session, actor, owner))
             previous_owner = patient.owner_id
             # Code and owner change together: flushed apart (the updates below flush what is
             # set before them), the new code would meet the old owner's codes.
