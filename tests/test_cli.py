@@ -139,6 +139,7 @@ def test_episode_table_and_json() -> None:
         (["--seed", "3"], "--seed"),
         (["--seed", "3", "--crutch-jitter", "0"], "--seed"),
         (["--runs", "3"], "--runs"),
+        (["--runs", "1"], "--runs"),  # given, it would change nothing either
         (["--runs", "0", "--crutch-jitter", "0.002"], "--runs"),
         (["--runs", "101", "--crutch-jitter", "0.002"], "--runs"),
         (["--workers", "1"], "--workers"),

@@ -372,7 +372,7 @@ def episode(
     if given(ctx, "seed") and crutch_jitter == 0.0:
         fail("--seed: it seeds the crutch-placement jitter, which is off without --crutch-jitter")
     within("--runs", runs, 1, MAX_RUNS)
-    if runs > 1 and crutch_jitter == 0.0:
+    if given(ctx, "runs") and crutch_jitter == 0.0:  # given at all, as --seed (even 1)
         fail("--runs: without --crutch-jitter every run walks the same episode")
     if runs > 1 and with_motion:
         fail("--with-motion: the motion is printed for a single run only, not with --runs")
