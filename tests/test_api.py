@@ -1000,7 +1000,12 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
     r = c["alice"].post(
         f"{API}/patients", content=b"{not json", headers={"content-type": "application/json"}
     )
-    assert r.status_code == 422
+    assert r.status_code == 422 and r.json()["detail"] == [{
+        "field": "",  # (pydantic's location is the character it stopped at, 1)
+        "message": "the body is not valid JSON at character 1: Expecting property name "
+                   "enclosed in double quotes",
+        "type": "json_invalid",
+    }]  # fmt: skip
     # a body past 1 MiB is refused unread
     huge = b'{"code": "' + b"x" * (2 << 20) + b'", "mass_kg": 70, "height_m": 1.7}'
     r = c["alice"].post(

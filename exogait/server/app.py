@@ -222,6 +222,19 @@ AfterId = Annotated[
 Limit = Annotated[int | None, Query(ge=1, le=validate.MAX_LIST, description="at most this many")]
 
 
+def _field_error(error: dict[str, Any]) -> dict[str, str]:
+    """One entry of a 422 from pydantic's error: the field's dotted path ("weights.w1",
+    "query.limit"), and for a body that is not JSON at all, no field (pydantic's location is
+    then the character it stopped at) and a message that says where and why."""
+    if error["type"] == "json_invalid":
+        at = error["loc"][-1]
+        why = (error.get("ctx") or {}).get("error", "")
+        message = f"the body is not valid JSON at character {at}" + (f": {why}" if why else "")
+        return {"field": "", "message": message, "type": error["type"]}
+    field = ".".join(str(p) for p in error["loc"] if p != "body")
+    return {"field": field, "message": error["msg"], "type": error["type"]}
+
+
 class BodyLimit:
     """ASGI middleware: 413 for a request body over ``MAX_BODY_BYTES``, before any of it is
     read when its Content-Length says so, else (a chunked body) as soon as that much has come
@@ -346,14 +359,7 @@ def create_app(
 
     @app.exception_handler(RequestValidationError)
     async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = [
-            {
-                "field": ".".join(str(p) for p in e["loc"] if p != "body"),
-                "message": e["msg"],
-                "type": e["type"],
-            }
-            for e in exc.errors()
-        ]
+        errors = [_field_error(e) for e in exc.errors()]
         return JSONResponse({"detail": errors}, status_code=422)
 
     @app.exception_handler(Exception)
