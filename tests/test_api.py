@@ -256,6 +256,14 @@ def test_profiles_are_versioned_and_trajectory(stack) -> None:
     assert [e["new"]["format"] for e in exported] == ["json", "csv"]
     assert {e["actor_id"] for e in exported} == {log.json()[0]["actor_id"]}  # alice made it too
     assert exported[0]["new"]["stamp"] == science_stamp()
+    # ... and the body the cycle was walked for, in the file too: the patient's record now,
+    # so that after an edit of it the same profile exports another cycle, and says so.
+    body = {"mass_kg": 75.0, "height_m": 1.75, "thigh_length_m": None, "shank_length_m": None}
+    assert data["patient"] == body and all(e["new"]["patient"] == body for e in exported)
+    edited = c["alice"].patch(f"{API}/patients/{p['id']}", json={"mass_kg": 95})
+    assert edited.status_code == 200, edited.text
+    again = c["alice"].get(f"{API}/profiles/{v1['id']}/trajectory").json()
+    assert again["patient"] == body | {"mass_kg": 95.0} and again["hip_r"] != data["hip_r"]
     assert c["alice"].get(f"{API}/audit").status_code == 403
     page = c["root"].get(f"{API}/audit", params={"after_id": exported[0]["id"], "limit": 1})
     assert [e["id"] for e in page.json()] == [exported[1]["id"]]

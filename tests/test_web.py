@@ -565,6 +565,7 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     assert [(e.action, e.actor_id, e.new["format"]) for e in logged if e.action == "export"] == [
         ("export", logged[0].actor_id, "csv")
     ]
+    assert [e.new["patient"]["mass_kg"] for e in logged if e.action == "export"] == [80.0]
     # Back to version 1: it is put on the controls, then made the active one again.
     versions = labelled(page, "profile")
     expect(versions).to_have_value(re.compile(r"^v2, active: k 1.70, t 0.050 m, 7 deg"))

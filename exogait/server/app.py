@@ -604,19 +604,23 @@ def create_app(
         ] = "json",
     ) -> Response:
         """The hip and knee angles of the profile's gait cycle at 100 Hz, walked now by
-        physics for the profile's patient; logged in the audit log. 409 if the gait falls
-        within the cycle."""
+        physics for the profile's patient as recorded now (the JSON names the body); logged
+        in the audit log. 409 if the gait falls within the cycle."""
         profile = await run_in_threadpool(profile_store.get_profile, st.db, user, profile_id)
         found(profile, "profile", profile_id)
         patient = await run_in_threadpool(require_patient, st, user, profile.patient_id)
-        spec = exports.profile_cycle_spec(profile, patient.body())
+        body = patient.body()
+        spec = exports.profile_cycle_spec(profile, body)
         try:
             cycle = exports.exportable_cycle(await walk_on_runner(st, spec), profile)
         except exports.UnstableCycle as exc:
             raise HTTPException(409, str(exc)) from None
-        await run_in_threadpool(profile_store.record_export, st.db, user, profile_id, format)
+        walked_for = exports.walked_for(body)
+        await run_in_threadpool(
+            profile_store.record_export, st.db, user, profile_id, format, walked_for
+        )
         if format == "json":
-            return JSONResponse(exports.cycle_json(cycle, profile_id))
+            return JSONResponse(exports.cycle_json(cycle, profile_id, body))
         return Response(exports.cycle_csv(cycle), media_type="text/csv")
 
     # -- episodes ----------------------------------------------------------------------------

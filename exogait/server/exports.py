@@ -61,12 +61,25 @@ def cycle_csv(cycle: GaitCycle) -> str:
     return out.getvalue()
 
 
-def cycle_json(cycle: GaitCycle, profile_id: int) -> dict[str, Any]:
-    """The cycle as the REST API's JSON, with the stamp of the software that walked it (the
-    file drives an exoskeleton: where it came from travels with it)."""
+def walked_for(body: Body) -> dict[str, float | None]:
+    """The body a cycle was walked for (the patient's now: a profile keeps the gait, not the
+    body, so the same profile exports another cycle after the patient's record changed)."""
+    return {
+        "mass_kg": body.mass_kg,
+        "height_m": body.height_m,
+        "thigh_length_m": body.thigh_length_m,
+        "shank_length_m": body.shank_length_m,
+    }
+
+
+def cycle_json(cycle: GaitCycle, profile_id: int, body: Body) -> dict[str, Any]:
+    """The cycle as the REST API's JSON, with the stamp of the software that walked it and
+    the body it was walked for (the file drives an exoskeleton: where it came from travels
+    with it)."""
     return {
         "profile_id": profile_id,
         "stamp": science_stamp(),
+        "patient": walked_for(body),
         "rate_hz": cycle.rate_hz,
         "stable": cycle.stable,
         "unit": "rad",

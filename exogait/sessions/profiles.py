@@ -321,13 +321,17 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
     )
 
 
-def record_export(db: Database, actor: User, profile_id: int, fmt: str) -> None:
-    """Log that the actor took the profile's gait cycle out (as ``fmt``: csv or json)."""
+def record_export(
+    db: Database, actor: User, profile_id: int, fmt: str, walked_for: dict[str, Any]
+) -> None:
+    """Log that the actor took the profile's gait cycle out (as ``fmt``: csv or json), and
+    the body it was walked for (``walked_for``: mass, height, segment lengths)."""
     validate.actor(actor)
     validate.identifier("profile_id", profile_id)
     with db.write() as session:
         profile = session.get(Profile, profile_id)
         if profile is None or not patients.find(session, actor, profile.patient_id):
             raise NotFound(f"no profile {profile_id}")
-        new = {"format": validate.choice("format", fmt, EXPORT_FORMATS), "stamp": science_stamp()}
+        new = {"format": validate.choice("format", fmt, EXPORT_FORMATS), "stamp": science_stamp(),
+               "patient": dict(walked_for)}  # fmt: skip
         audit.record(session, actor, "profile", profile_id, "export", None, new)

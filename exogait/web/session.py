@@ -675,9 +675,12 @@ class LiveSession:
 
         def work() -> None:
             try:
-                spec = exports.profile_cycle_spec(profile, row.body())
+                body = row.body()
+                spec = exports.profile_cycle_spec(profile, body)
                 cycle = exports.exportable_cycle(self.ctx.jobs.walk([spec])[0], profile)
-                profile_store.record_export(self.ctx.db, self.user, profile.id, "csv")
+                profile_store.record_export(
+                    self.ctx.db, self.user, profile.id, "csv", exports.walked_for(body)
+                )
                 name = f"{row.code}_profile_v{profile.version}_gait_cycle.csv"
                 self.client.send_file_download(
                     name, exports.cycle_csv(cycle).encode(), save_immediately=True
