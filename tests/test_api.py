@@ -209,6 +209,10 @@ def test_deleting_a_patient_stops_its_learning_jobs(stack) -> None:
     assert c["alice"].get(f"{API}/jobs/{waiting}").json()["status"] == "cancelled"  # at once
     job = wait_for(c["alice"], running, {"cancelled"})  # after its update in progress
     assert len(job["history"]) < 40
+    for job_id in (running, waiting):  # and they say why: nobody pressed Cancel
+        assert c["alice"].get(f"{API}/jobs/{job_id}").json()["error"] == (
+            f"its patient {p['code']} was deleted"
+        )
     # Neither resumes while the patient is deleted (as no new job starts for it)...
     for job_id in (running, waiting):
         r = c["alice"].post(f"{API}/jobs/{job_id}/resume")
@@ -221,6 +225,7 @@ def test_deleting_a_patient_stops_its_learning_jobs(stack) -> None:
     r = c["alice"].post(f"{API}/jobs/{waiting}/resume")
     assert r.status_code == 202, r.text
     assert c["alice"].post(f"{API}/jobs/{waiting}/cancel").status_code in (200, 202)
+    assert wait_for(c["alice"], waiting, {"cancelled"})["error"] is None  # by its user now
 
 
 def test_profiles_are_versioned_and_trajectory(stack) -> None:

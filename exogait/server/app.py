@@ -498,7 +498,8 @@ def create_app(
         """Delete a patient (undone by ``/restore``): its profiles go with it, and its
         queued and running learning jobs are cancelled."""
         await run_in_threadpool(require_patient, st, user, patient_id)
-        await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
+        deleted = await run_in_threadpool(patient_store.delete_patient, st.db, user, patient_id)
+        why = f"its patient {deleted.code} was deleted"
         # Its learning jobs stop (after the update in progress): their gait could not be
         # saved for a deleted patient, and they would hold the runner for nothing.
         for status in ("queued", "running"):
@@ -508,7 +509,7 @@ def create_app(
                 )
             )
             for job in jobs:
-                await run_in_threadpool(st.jobs.cancel, job.id)
+                await run_in_threadpool(st.jobs.cancel, job.id, why)
         return Response(status_code=204)
 
     @api.post("/patients/{patient_id}/restore")

@@ -179,6 +179,7 @@ class _Entry:
     checkpoint: dict[str, Any] | None
     job: LearningJob | None = None
     cancelled: bool = False
+    cancel_reason: str | None = None  # stored as the cancelled job's error, if given
     claimed: bool = False  # by the worker that runs it, or by a cancel while it waited
     subscribers: list[_Subscriber] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
@@ -256,8 +257,9 @@ class JobQueue:
         landscape); the results come back in the order of ``specs``."""
         return self._pool.walk(specs)
 
-    def cancel(self, job_id: int) -> CancelOutcome | None:
-        """Cancel a queued or running job; None if this queue does not hold it.
+    def cancel(self, job_id: int, reason: str | None = None) -> CancelOutcome | None:
+        """Cancel a queued or running job; None if this queue does not hold it. ``reason``:
+        why, when not its user's own choice (stored as the job's error).
 
         ``"cancelled"``: the job was waiting and is recorded cancelled (its stream ended)
         before this returns. ``"requested"``: the worker has it; it ends ``cancelled`` after
@@ -282,6 +284,8 @@ class JobQueue:
             entry = self._entries.get(job_id)
             if entry is None:
                 return None
+            if not entry.cancelled:  # the first cancel says why
+                entry.cancel_reason = reason
             entry.cancelled = True
             if entry.job is not None:
                 entry.job.cancel()
@@ -500,7 +504,7 @@ class JobQueue:
 
     def _end_cancelled(self, entry: _Entry) -> None:
         try:
-            self._end(entry, _End("cancelled"))
+            self._end(entry, _End("cancelled", error=entry.cancel_reason))
         finally:
             self._publish(entry, None)
 
@@ -552,7 +556,7 @@ class JobQueue:
             }
         except Cancelled:
             if entry.cancelled:  # by its user, even if the server is stopping too
-                self._end(entry, _End("cancelled"))
+                self._end(entry, _End("cancelled", error=entry.cancel_reason))
             else:
                 self._interrupted(entry)
         except Exception as exc:  # a job's failure must not stop the queue
