@@ -994,6 +994,8 @@ BAD_REQUESTS = [
     ("patch", "/patients/{pid}", {"thigh_length_m": 0.69}, "thigh_length_m"),  # storage layer
     ("patch", "/patients/{pid}", {}, ""),
     ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "sigma": [0, 0]}, "sigma"),
+    ("post", "/jobs/999999/cancel", {"x": 1}, ""),  # a route that takes no body
+    ("post", "/patients/{pid}/restore", {"reason": "typo"}, ""),
 ]
 
 
@@ -1009,6 +1011,8 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
                                                 for e in errors), (path, errors)  # fmt: skip
         fields = [e["field"] for e in errors]
         assert any(f.endswith(field_name) for f in fields), (path, fields)
+    r = c["alice"].post(f"{API}/jobs/999999/cancel", json={"x": 1})
+    assert r.json()["detail"][0]["message"] == "POST /api/v1/jobs/{job_id}/cancel takes no body"
     # malformed JSON is a 422 too, never a 500
     r = c["alice"].post(
         f"{API}/patients", content=b"{not json", headers={"content-type": "application/json"}
@@ -1039,11 +1043,13 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
     r = c["alice"].post(f"{API}/patients", content=chunked(small),
                         headers={"content-type": "application/json"})  # fmt: skip
     assert r.status_code == 201, r.text
-    # A streamed answer reads on while it streams (for a disconnect): the job's events all
-    # come, and the server neither resets the connection nor logs an error.
+    # A route that takes no body refuses one before it answers, the event stream too (it
+    # would read it on while it streams, for a disconnect), without an error in the log.
     job = c["alice"].post(f"{API}/jobs", json={"patient_id": r.json()["id"], **SMALL_JOB,
                                                "n_updates": 2})  # fmt: skip
     assert job.status_code == 202, job.text
     r = c["alice"].request("GET", f"{API}/jobs/{job.json()['id']}/events", content=chunked(huge))
-    assert r.status_code == 200 and "event: end" in r.text, r.text
+    assert r.status_code == 422 and r.json()["detail"][0]["message"] == (
+        "GET /api/v1/jobs/{job_id}/events takes no body"
+    )
     assert "ERROR" not in server.output(), server.output()

@@ -239,7 +239,7 @@ class BodyLimit:
     """ASGI middleware: 413 for a request body over ``MAX_BODY_BYTES``, before any of it is
     read when its Content-Length says so, else (a chunked body) as soon as that much has come
     to a route that reads it: FastAPI reads a body whole, before it checks the token. A
-    route that takes no body never reads one, and answers as it would without."""
+    route that takes no body never reads one (and refuses it, after the token)."""
 
     def __init__(self, app: Any) -> None:
         self.app = app
@@ -257,27 +257,22 @@ class BodyLimit:
             ]})  # fmt: skip
             await send({"type": "http.response.body", "body": body})
             return
-        received, answering = 0, False
+        received = 0
 
         async def receive_at_most() -> dict[str, Any]:
             nonlocal received
             message = await receive()
-            # Once the answer has started, only a streamed one (an event stream) reads on,
-            # for a disconnect, and drops the rest: nothing is kept to count.
-            if message["type"] == "http.request" and not answering:
+            if message["type"] == "http.request":
                 received += len(message.get("body", b""))
                 if received > MAX_BODY_BYTES:
                     # FastAPI passes an HTTPException raised while it reads the body on to
-                    # the app's handler, which answers it like any other error.
+                    # the app's handler, which answers it like any other error. (The one
+                    # streamed answer, a job's events, takes no body: refused before it
+                    # starts, ``known_query_only``.)
                     raise HTTPException(413, TOO_BIG)
             return message
 
-        async def send_noting_start(message: dict[str, Any]) -> None:
-            nonlocal answering
-            answering = answering or message["type"] == "http.response.start"
-            await send(message)
-
-        await self.app(scope, receive_at_most, send_noting_start)
+        await self.app(scope, receive_at_most, send)
 
 
 def create_app(
@@ -370,8 +365,9 @@ def create_app(
     app.include_router(live_router())
 
     def known_query_only(request: Request, _: UserDep) -> None:
-        """A query parameter the route does not take is a 422, never ignored: a script's
-        ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every patient.
+        """A query parameter (or a body) the route does not take is a 422, never ignored: a
+        script's ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every
+        patient.
         After the token (every route here takes one): without it, a 401 and nothing more."""
         route = request.scope.get("route")
         if route is None:
@@ -382,6 +378,16 @@ def create_app(
             dependant = todo.pop()
             taken.update(p.alias for p in dependant.query_params)
             todo.extend(dependant.dependencies)
+        # A body the route does not take is a 422 too ("unknown fields are rejected").
+        sent = request.headers.get("content-length", "0") != "0" or (
+            "transfer-encoding" in request.headers
+        )
+        if sent and not route.dependant.body_params:
+            raise RequestValidationError([{
+                "loc": ("body",),
+                "msg": f"{request.method} {route.path} takes no body",
+                "type": "extra_forbidden",
+            }])  # fmt: skip
         unknown = sorted(set(request.query_params) - taken)
         if unknown:
             takes = ", ".join(sorted(taken)) or "none"
