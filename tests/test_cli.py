@@ -360,7 +360,7 @@ def test_reproduce_checks_every_output_before_any_work(tmp_path: Path) -> None:
     for out_dir, named in cases:
         out = run("reproduce", "--quick", "--workers", "1", "--out", out_dir)
         assert out.returncode == 2, out.stderr
-        assert out.stderr.startswith("error: --out: "), out.stderr
+        assert out.stderr.startswith("error: --out "), out.stderr
         assert named in out.stderr and len(out.stderr.strip().splitlines()) == 1
     assert [p.name for p in tmp_path.iterdir()] == ["report.md"]  # no probe file left behind
 
@@ -456,8 +456,8 @@ def test_users_token_list_and_revoke(tmp_path: Path) -> None:
     for args, message in (
         (["token", "nobody"], "error: no user named 'nobody'"),
         (["revoke", "nobody"], "error: no user named 'nobody'"),
-        (["add", "bob", "--role", "superuser"], "error: --role: role must be one of"),
-        (["add", "b b"], "error: NAME: name must be"),
+        (["add", "bob", "--role", "superuser"], "error: --role must be one of"),
+        (["add", "b b"], "error: NAME must be"),
     ):
         (line,) = user(*args, code=2)
         assert line.startswith(message), line

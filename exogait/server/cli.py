@@ -95,13 +95,20 @@ def fail(message: str) -> None:
     raise typer.Exit(code=2)
 
 
+NAMED_WITH_OPTION = frozenset({"w1", "w2", "w3"})
+"""Arguments named beside their option in an error, which sets more than one of them."""
+
+
 def fail_on(exc: Exception, option_of: dict[str, str] = OPTION_OF) -> None:
     """Report an error of the science (or storage) layer, whose message starts with the name
-    of the argument at fault, under the name of the option that set it."""
+    of the argument at fault, under the name of the option that set it ("slope_deg must be
+    ..." as "--slope must be ...", "w1 must be ..." as "--weights: w1 must be ...")."""
     text = str(exc)
     match = re.match(r"^(\w+)", text)
     if match and match.group(1) in option_of:
-        text = f"{option_of[match.group(1)]}: {text}"
+        name = match.group(1)
+        option = option_of[name]
+        text = f"{option}: {text}" if name in NAMED_WITH_OPTION else option + text[len(name) :]
     fail(text)
 
 
