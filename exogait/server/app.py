@@ -268,7 +268,7 @@ class BodyLimit:
                     # FastAPI passes an HTTPException raised while it reads the body on to
                     # the app's handler, which answers it like any other error. (The one
                     # streamed answer, a job's events, takes no body: refused before it
-                    # starts, ``known_query_only``.)
+                    # starts, ``known_input_only``.)
                     raise HTTPException(413, TOO_BIG)
             return message
 
@@ -364,7 +364,7 @@ def create_app(
 
     app.include_router(live_router())
 
-    def known_query_only(request: Request, _: UserDep) -> None:
+    def known_input_only(request: Request, _: UserDep) -> None:
         """A query parameter (or a body) the route does not take is a 422, never ignored: a
         script's ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every
         patient.
@@ -441,7 +441,7 @@ def create_app(
     api = APIRouter(
         prefix="/api/v1",
         responses=errors,
-        dependencies=[Depends(still_serving), Depends(known_query_only)],
+        dependencies=[Depends(still_serving), Depends(known_input_only)],
     )
     # Only the routes that queue a job find the queue full.
     queued: dict[int | str, dict[str, Any]] = {
