@@ -116,7 +116,7 @@ def step_table(result: EpisodeResult) -> str:
             f"| {_fmt(s.pitch_variance_deg2, 2)} | {_fmt(100 * s.z_com_m)} "
             f"| {_fmt(100 * s.g_m)} | {_fmt(100 * s.h_m)} |"
         )
-    # A clinician reads "BW" as the patient's own weight, about a third less than this one.
+    # A clinician reads "BW" as the patient's own weight: 75 kg where the HEHA's is 98 kg.
     total, own = result.body_mass_kg, result.spec.patient.mass_kg
     rows.append(
         f"\n%BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
