@@ -1,6 +1,7 @@
 """A gait's margin (``server/jitter.py``): the runs are the single episodes of their seeds."""
 
 import math
+import re
 
 import pytest
 
@@ -42,9 +43,13 @@ def test_a_check_walks_one_jittered_episode_per_seed_and_counts_the_whole_walks(
         ({"jitter_m": math.nan}, "jitter_m must be in"),
         ({"jitter_m": 1.0}, "jitter_m must be in"),
         ({"first_seed": -1}, "first_seed must be in"),
-        ({"first_seed": 2**31 - 2, "runs": 3}, "first_seed must be in"),
+        (
+            {"first_seed": 2**31 - 2, "runs": 3},
+            "first_seed must be in [0, 2147483645] for 3 runs (one seed each, from it up to at "
+            "most 2147483647), got 2147483646",
+        ),
     ],
 )
 def test_a_check_that_could_not_walk_as_asked_is_refused(fields: dict, says: str) -> None:
-    with pytest.raises(ValueError, match=says):
+    with pytest.raises(ValueError, match=re.escape(says)):
         JitterCheck(EpisodeSpec(), **fields)

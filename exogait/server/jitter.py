@@ -54,8 +54,8 @@ class JitterCheck:
             raise ValueError(f"first_seed must be an integer, got {self.first_seed!r}")
         if not 0 <= self.first_seed <= MAX_SEED - self.runs + 1:
             raise ValueError(
-                f"first_seed must be in [0, {MAX_SEED} - runs + 1] (the runs' seeds go up to "
-                f"first_seed + runs - 1), got {self.first_seed}"
+                f"first_seed must be in [0, {MAX_SEED - self.runs + 1}] for {self.runs} runs "
+                f"(one seed each, from it up to at most {MAX_SEED}), got {self.first_seed}"
             )
 
     @property
