@@ -1048,8 +1048,14 @@ def test_bad_input_is_422_naming_the_field(stack) -> None:
     job = c["alice"].post(f"{API}/jobs", json={"patient_id": r.json()["id"], **SMALL_JOB,
                                                "n_updates": 2})  # fmt: skip
     assert job.status_code == 202, job.text
-    r = c["alice"].request("GET", f"{API}/jobs/{job.json()['id']}/events", content=chunked(huge))
+    events = f"{API}/jobs/{job.json()['id']}/events"
+    r = c["alice"].request("GET", events, content=chunked(b'{"from": 3}'))
     assert r.status_code == 422 and r.json()["detail"][0]["message"] == (
         "GET /api/v1/jobs/{job_id}/events takes no body"
     )
+    r = c["alice"].request("GET", events, content=chunked(huge))
+    assert r.status_code == 413 and r.json()["detail"] == "the request body is over 1024 kB"
     assert "ERROR" not in server.output(), server.output()
+    # An empty JSON object, as some clients send with every POST, says nothing: taken.
+    r = c["alice"].post(f"{API}/patients/{pid}/restore", json={})
+    assert r.status_code == 409 and r.json()["detail"] == f"patient {pid} is not deleted"

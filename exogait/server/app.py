@@ -238,8 +238,8 @@ def _field_error(error: dict[str, Any]) -> dict[str, str]:
 class BodyLimit:
     """ASGI middleware: 413 for a request body over ``MAX_BODY_BYTES``, before any of it is
     read when its Content-Length says so, else (a chunked body) as soon as that much has come
-    to a route that reads it: FastAPI reads a body whole, before it checks the token. A
-    route that takes no body never reads one (and refuses it, after the token)."""
+    to a route that reads it: FastAPI reads a body whole, before it checks the token (a route
+    that takes no body reads one after the token, to refuse it)."""
 
     def __init__(self, app: Any) -> None:
         self.app = app
@@ -267,8 +267,8 @@ class BodyLimit:
                 if received > MAX_BODY_BYTES:
                     # FastAPI passes an HTTPException raised while it reads the body on to
                     # the app's handler, which answers it like any other error. (The one
-                    # streamed answer, a job's events, takes no body: refused before it
-                    # starts, ``known_input_only``.)
+                    # streamed answer, a job's events, takes no body: read and refused
+                    # before it starts, ``known_input_only``.)
                     raise HTTPException(413, TOO_BIG)
             return message
 
@@ -364,7 +364,7 @@ def create_app(
 
     app.include_router(live_router())
 
-    def known_input_only(request: Request, _: UserDep) -> None:
+    async def known_input_only(request: Request, _: UserDep) -> None:
         """A query parameter (or a body) the route does not take is a 422, never ignored: a
         script's ``?patient=3`` for ``?patient_id=3`` would otherwise be answered for every
         patient.
@@ -378,11 +378,16 @@ def create_app(
             dependant = todo.pop()
             taken.update(p.alias for p in dependant.query_params)
             todo.extend(dependant.dependencies)
-        # A body the route does not take is a 422 too ("unknown fields are rejected").
+        # A body the route does not take is a 422 too ("unknown fields are rejected"); an
+        # empty one, or an empty JSON object (some clients always send one), says nothing.
         sent = request.headers.get("content-length", "0") != "0" or (
             "transfer-encoding" in request.headers
         )
-        if sent and not route.dependant.body_params:
+        if (
+            sent
+            and not route.dependant.body_params
+            and (await request.body()).strip() not in (b"", b"{}")  # (capped: BodyLimit)
+        ):
             raise RequestValidationError([{
                 "loc": ("body",),
                 "msg": f"{request.method} {route.path} takes no body",
