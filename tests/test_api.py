@@ -213,6 +213,9 @@ def test_deleting_a_patient_stops_its_learning_jobs(stack) -> None:
         assert c["alice"].get(f"{API}/jobs/{job_id}").json()["error"] == (
             f"its patient {p['code']} was deleted"
         )
+    cheapest = min(job["history"], key=lambda u: u["evaluation"]["cost"])
+    assert job["result"] is None and job["best"]["theta"] == cheapest["theta"]  # stopped
+    assert c["alice"].get(f"{API}/jobs/{waiting}").json()["best"] is None  # never ran
     # Neither resumes while the patient is deleted (as no new job starts for it)...
     for job_id in (running, waiting):
         r = c["alice"].post(f"{API}/jobs/{job_id}/resume")
@@ -366,6 +369,11 @@ def test_job_end_to_end_events_and_profile(stack) -> None:
     assert saved.json()["stamp"] == job["stamp"] == science_stamp()
     best = min(job["history"], key=lambda u: u["evaluation"]["cost"])  # the result is the best
     assert job["result"]["theta"] == best["theta"] and job["result"]["update"] == best["index"]
+    # ... and so is the job's "best" (what /profile saves from a stopped job too)
+    assert job["best"] == {"update": best["index"], "theta": best["theta"],
+                           "evaluation": best["evaluation"]}  # fmt: skip
+    light = c["alice"].get(f"{API}/jobs", params={"history": "false", "patient_id": p["id"]})
+    assert [j["best"] for j in light.json()] == [None]  # (no history read, no best)
     old = c["alice"].get(f"{API}/patients/{p['id']}/profiles/1").json()
     assert old == manual | {"is_active": False}
     # a finished job's events replay from the database
@@ -831,7 +839,7 @@ def test_jobs_list_pages_and_leaves_histories_out(stack) -> None:
     assert c["alice"].get(f"{API}/jobs", params={"after_id": ids[2]}).json() == []
     brief = c["alice"].get(f"{API}/jobs", params={"history": "false"}).json()
     assert [j["history"] for j in brief] == [None] * 3
-    assert [{**j, "history": None} for j in full] == brief
+    assert [{**j, "history": None, "best": None} for j in full] == brief  # (no history read)
     assert c["bob"].get(f"{API}/jobs", params={"limit": 2}).json() == []
     # only the list's histories may be null
     schemas_ = c["alice"].get("/openapi.json").json()["components"]["schemas"]

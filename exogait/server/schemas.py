@@ -226,6 +226,13 @@ class JobOut(BaseModel):
     history: list[dict[str, Any]]
     """One record per completed update."""
     result: dict[str, Any] | None
+    best: dict[str, Any] | None = Field(
+        None,
+        description="the update whose evaluation cost least so far ({update, theta, "
+        "evaluation}): what /profile saves from a cancelled or interrupted job, the result's "
+        "update for a succeeded one; null before the first update, or in a listing without "
+        "histories",
+    )
     error: str | None
     stamp: Stamp
     created_at: datetime

@@ -57,6 +57,13 @@ FINAL = ("succeeded", "failed", "cancelled", "interrupted")
 MAX_ERROR = 10_000
 
 
+def best_update(history: list[dict[str, Any]] | None) -> dict[str, Any] | None:
+    """The update whose noise-free evaluation cost least so far, the earliest of equals (the
+    rule of a finished job's result, ``Learner.result``): what a stopped job's gait saves
+    as. None without an update."""
+    return min(history, key=lambda u: u["evaluation"]["cost"]) if history else None
+
+
 def create_job(
     db: Database,
     actor: User,

@@ -292,7 +292,7 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
     elif job.status in ("cancelled", "interrupted") and job.history:
         # Stopped early (a clinician who saw the curves settle): its best evaluated gait so
         # far, by the rule of the result of a finished job (``Learner.result``).
-        best = min(job.history, key=lambda u: u["evaluation"]["cost"])
+        best = jobs.best_update(job.history)
     else:
         raise Conflict(
             f"job {job_id} is {job.status}: its gait saves once it has succeeded, or "
