@@ -39,6 +39,7 @@ from exogait.web.bench import (
     slider_thumb,
 )
 from exogait.web.proxy import COOKIE
+from exogait.web.session import SEND_BACK_QUIET_S
 
 API = "/api/v1"
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
@@ -340,6 +341,11 @@ def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_cont
         timeout=SLOW_MS
     )
     expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible()
+    # Two controls changed: once they are left alone for SEND_BACK_QUIET_S, the server sends
+    # the values walked back to the browser, and a k change still on its way then would be
+    # shown its older value (the race ``_show_controls_as_used`` names): a slider moved
+    # within that half second can jump back (a known limit, reported). The test waits.
+    page.wait_for_timeout(1000 * SEND_BACK_QUIET_S + 500)
     k = slider_thumb(page, "k")
     k.focus()
     k.press("ArrowRight")  # another gait: the check shown is no longer of the controls

@@ -750,7 +750,10 @@ class LiveSession:
         sending would otherwise be shown its older value, and the slider would jump back.
         Not the text boxes: a value sent back while one is being typed in would overwrite it.
         What this misses: a control none of whose changes arrived (A, then B, then A again
-        within 50 ms: B's one change is lost, and only A is seen), left uncorrected.
+        within 50 ms: B's one change is lost, and only A is seen), left uncorrected; and a
+        change still on its way to the server when the values are sent (made about
+        ``SEND_BACK_QUIET_S`` after the last one it received) is shown its older value: that
+        slider jumps back, and its next step starts from there.
         """
         controls = self._episode_controls()
         try:
