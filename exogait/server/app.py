@@ -730,10 +730,6 @@ def create_app(
         out.cancel_requested = job.status in ("queued", "running") and (
             app.state.exogait.jobs.cancelling(job.id)
         )
-        best = job_store.best_update(out.history)
-        if best is not None:
-            out.best = {"update": best["index"], "theta": best["theta"],
-                        "evaluation": best["evaluation"]}  # fmt: skip
         return out
 
     def job_out(job: Any) -> schemas.JobOut:
@@ -743,7 +739,7 @@ def create_app(
         if history:
             out = schemas.JobListed.model_validate(job)
         else:  # a listing that never loaded the history (``job_store.list_jobs``)
-            fields = set(schemas.JobListed.model_fields) - {"history", "cancel_requested", "best"}
+            fields = set(schemas.JobListed.model_fields) - {"history", "cancel_requested"}
             values = {f: getattr(job, f) for f in fields}
             out = schemas.JobListed.model_validate({**values, "history": None})
         return with_cancel_state(out, job)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, computed_field, model_validator
 
 from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
 from exogait.models.limits import (
@@ -27,6 +27,7 @@ from exogait.models.limits import (
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.sessions.audit import ACTIONS as AUDIT_ACTIONS
+from exogait.sessions.jobs import best_update
 
 MAX_ID = 2**31 - 1
 """The largest database id (PostgreSQL's integer; SQLite's is larger): a larger one is a 422."""
@@ -226,13 +227,6 @@ class JobOut(BaseModel):
     history: list[dict[str, Any]]
     """One record per completed update."""
     result: dict[str, Any] | None
-    best: dict[str, Any] | None = Field(
-        None,
-        description="the update whose evaluation cost least so far ({update, theta, "
-        "evaluation}): what /profile saves from a cancelled or interrupted job, the result's "
-        "update for a succeeded one; null before the first update, or in a listing without "
-        "histories",
-    )
     error: str | None
     stamp: Stamp
     created_at: datetime
@@ -241,6 +235,20 @@ class JobOut(BaseModel):
     finished_at: datetime | None = None
     cancel_requested: bool = False
     """True while a running job has been cancelled and is finishing its update in progress."""
+
+    @computed_field(  # type: ignore[prop-decorator]
+        description="the update whose evaluation cost least so far ({update, theta, "
+        "evaluation}): what /profile saves from a cancelled or interrupted job, the result's "
+        "update for a succeeded one; null before the first update, or in a listing without "
+        "histories"
+    )
+    @property
+    def best(self) -> dict[str, Any] | None:
+        update = best_update(self.history)
+        if update is None:
+            return None
+        return {"update": update["index"], "theta": update["theta"],
+                "evaluation": update["evaluation"]}  # fmt: skip
 
 
 class JobListed(JobOut):
