@@ -13,10 +13,10 @@ signed in through ``/live/`` like a clinician. Two figures:
   Every browser renders the 3-D view in software (SwiftShader) on the same cores as the
   server. viser sends a browser what it can take (a slow reader's updates are merged, not
   queued), so a browser short of CPU receives, and is sent, fewer poses. With several
-  browsers the count is made twice: first as they start, then with every browser process at
-  the lowest CPU priority (``lower_browser_priority``), which is how they stand to the server
-  on the clinicians' own machines. The same count for websocket clients that sign in alike
-  but render nothing shows the server's side alone.
+  browsers the count is made twice: first as they start, then with every browser process
+  given only the CPU the server leaves (``lower_browser_priority``), which is how they stand
+  to the server on the clinicians' own machines. The same count for websocket clients that
+  sign in alike but render nothing shows the server's side alone.
 """
 
 from __future__ import annotations
@@ -55,7 +55,11 @@ requestAnimationFrame(count);
 
 
 LOWEST_PRIORITY = 19
-"""The nice value the browsers get for the second count of the five-browser figure."""
+"""The nice value the browsers get where no idle CPU group can be made (see ``idle_cpu_group``)."""
+CPU_CGROUP_ROOTS = ("/sys/fs/cgroup/cpu", "/sys/fs/cgroup")
+"""Where a CPU cgroup can be made: cgroup v1's cpu hierarchy, or the v2 unified hierarchy."""
+IDLE_GROUP_RELEASE_S = 10.0
+"""How long the removal of the idle group waits for the closed browsers' processes to end."""
 
 
 def _descendants(root: int) -> list[int]:
@@ -78,27 +82,103 @@ def _descendants(root: int) -> list[int]:
     return found
 
 
-def lower_browser_priority() -> int:
-    """Give every browser process this one started the lowest CPU priority; return how many.
+def _browser_processes() -> list[int]:
+    """The chromium processes this process started (not Playwright's driver, which counts the
+    frames and keeps its priority)."""
+    found = []
+    for pid in _descendants(os.getpid()):
+        with contextlib.suppress(OSError):  # a process that ended meanwhile
+            if os.path.basename(os.readlink(f"/proc/{pid}/exe")).startswith("chromium"):
+                found.append(pid)
+    return found
 
-    Playwright starts each browser in a session of its own, and with the kernel's autogroup
-    scheduling each session is one group that gets as much CPU as this whole server: five
-    software-rendering browsers then take five sixths of the two cores and the server's
-    threads wait in the run queue. Chromium also raises its own render threads to nice -8.
-    So each browser's autogroup and each of its threads are set to nice 19: the browsers get
-    what the server leaves, as they would on the clinicians' own machines.
+
+@contextlib.contextmanager
+def idle_cpu_group() -> Iterator[Path | None]:
+    """A new CPU cgroup whose tasks run only on CPU that no other task wants (``cpu.idle``),
+    removed on exit; None where none can be made (not root, no CPU controller).
+
+    Nice 19 is not enough on this machine's kernel (EEVDF scheduling, Linux 6.6 and later): a
+    server thread that wakes waits for a nice-19 browser thread's time slice to end, and the
+    server's threads wake for every pose and every hand-over of Python's GIL. Measured over 3 s
+    with five nice-19 browsers: 6.2 s of run-queue waiting summed over the server's threads,
+    beside 1.5 s of CPU. A waking task preempts an idle one at once.
+    """
+    group = None
+    for root in CPU_CGROUP_ROOTS:
+        # A plain directory (tmpfs) under a root that is not a cgroup would take the files.
+        if not os.path.exists(f"{root}/cgroup.procs"):
+            continue
+        for stale in Path(root).glob("exogait-bench-*"):  # left by a bench that was killed
+            if not os.path.exists(f"/proc/{stale.name.rsplit('-', 1)[1]}"):
+                with contextlib.suppress(OSError):  # still holding a process: kept
+                    stale.rmdir()
+        candidate = Path(root) / f"exogait-bench-{os.getpid()}"
+        try:
+            candidate.mkdir()
+        except OSError:
+            continue
+        try:
+            with open(candidate / "cpu.idle", "r+") as f:  # r+: the kernel's file, never a new one
+                f.write("1")
+            group = candidate
+            break
+        except OSError:
+            candidate.rmdir()
+    try:
+        yield group
+    finally:
+        if group is not None:
+            _release(group)
+
+
+def _release(group: Path) -> None:
+    """Remove the group once its closed browsers have ended; any process still in it is moved
+    back to the root group first, so that nothing is left behind."""
+    deadline = time.monotonic() + IDLE_GROUP_RELEASE_S
+    while True:
+        try:
+            group.rmdir()
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
+    with contextlib.suppress(OSError):
+        for pid in (group / "cgroup.procs").read_text().split():
+            with contextlib.suppress(OSError), open(group.parent / "cgroup.procs", "w") as f:
+                f.write(pid)
+        group.rmdir()
+
+
+def lower_browser_priority(group: Path | None) -> int:
+    """Give every browser process this one started only the CPU the server leaves; return how
+    many.
+
+    With an idle CPU group (``idle_cpu_group``), each browser moves into it, with every thread
+    and every process it starts later. Without one, each browser's threads and its autogroup get
+    nice 19: Playwright starts each browser in a session of its own, and with the kernel's
+    autogroup scheduling each session is one group that gets as much CPU as this whole server
+    (five software-rendering browsers would take five sixths of the two cores), and chromium
+    raises its own render threads to nice -8.
     """
     own_group = _autogroup(os.getpid())
     done = 0
-    for pid in _descendants(os.getpid()):
-        try:
-            if not os.path.basename(os.readlink(f"/proc/{pid}/exe")).startswith("chromium"):
-                continue  # Playwright's driver, which counts the frames, keeps its priority
-            threads = os.listdir(f"/proc/{pid}/task")
-        except OSError:  # a process that ended meanwhile
+    for pid in _browser_processes():
+        if group is not None:
+            try:
+                with open(group / "cgroup.procs", "w") as f:
+                    f.write(str(pid))
+            except OSError:  # ended meanwhile
+                continue
+            done += 1
             continue
-        group = _autogroup(pid)
-        if group is not None and group != own_group:
+        try:
+            threads = os.listdir(f"/proc/{pid}/task")
+        except OSError:
+            continue
+        autogroup = _autogroup(pid)
+        if autogroup is not None and autogroup != own_group:
             with contextlib.suppress(OSError), open(f"/proc/{pid}/autogroup", "w") as f:
                 f.write(str(LOWEST_PRIORITY))
         for tid in threads:
@@ -259,7 +339,8 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
         db.close()
         server = InProcessServer(db_url)
         try:
-            with sync_playwright() as p:
+            # Entered first, left last: the group is removed once the browsers have closed.
+            with idle_cpu_group() as idle_group, sync_playwright() as p:
                 launched: list[Any] = []
                 pages: list[Any] = []
                 frames: list[list[float]] = []
@@ -298,12 +379,12 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                     first.wait_for_timeout(2000)  # every page past its first episode
                     plural = "s" if n > 1 else ""
                     yield _pose_rates(f"{n} browser{plural}", first, pages, frames, server, seconds)
-                    if n > 1 and lower_browser_priority():
+                    if n > 1 and lower_browser_priority(idle_group):
                         first.wait_for_timeout(1000)
+                        how = "idle CPU priority" if idle_group else f"nice {LOWEST_PRIORITY}"
                         yield _pose_rates(
-                            f"{n} browsers at the lowest CPU priority",
-                            first, pages, frames, server, seconds,
-                        )  # fmt: skip
+                            f"{n} browsers at {how}", first, pages, frames, server, seconds
+                        )
                 for browser in launched:
                     browser.close()
         finally:
