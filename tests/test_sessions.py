@@ -450,6 +450,26 @@ def test_patient_update_changes_fields_and_audits_old_and_new(db: Database) -> N
     assert all(e.at.tzinfo is not None for e in entries)
 
 
+def test_a_code_clash_met_only_by_the_unique_index_names_the_clinician(
+    db: Database, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A concurrent write can take a code between the check and the insert: the database's
+    unique index then refuses it, and the error names whose code it is, like the check's."""
+    alice, bob, root = three_users(db)
+    new_patient(db, alice, code="P-001")
+    new_patient(db, bob, code="P-001")
+    mine = new_patient(db, alice, code="P-002")
+    # The check sees no clash, as in the moment before a concurrent write commits.
+    monkeypatch.setattr(patients, "_code_taken", lambda *args, **kwargs: False)
+    with pytest.raises(Conflict, match="'P-001' is already used by this clinician "):
+        new_patient(db, alice, code="P-001")
+    with pytest.raises(Conflict, match="'P-001' is already used by clinician 'alice' "):
+        new_patient(db, root, "P-001", owner_id=alice.id)
+    with pytest.raises(Conflict, match="'P-001' is already used by clinician 'bob' "):
+        patients.update_patient(db, root, mine.id, owner_id=bob.id, code="P-001")
+    assert patients.get_patient(db, alice, mine.id).code == "P-002"
+
+
 def test_an_admin_hands_a_patient_to_another_clinician(db: Database) -> None:
     """When a clinician leaves, an admin gives their patients (profiles and all) to another."""
     alice, bob, root = three_users(db)

@@ -148,7 +148,7 @@ def _check_new_owner(session: Session, owner_id: int) -> None:
                       "not see the patient")  # fmt: skip
 
 
-def _duplicate(code: str, whose: str = "this clinician") -> Conflict:
+def _duplicate(code: str, whose: str) -> Conflict:
     return Conflict(f"patient code {code!r} is already used by {whose} (maybe deleted)")
 
 
@@ -159,6 +159,13 @@ def _whose(session: Session, actor: User, owner_id: int) -> str:
         return "this clinician"
     owner = session.get(User, owner_id)
     return f"clinician {owner.name!r}" if owner is not None else f"user {owner_id}"
+
+
+def _raced(db: Database, actor: User, owner_id: int, code: str) -> Conflict:
+    """The clash a concurrent write caused, found by the database's unique index after the
+    check passed: named like the one the check finds, read anew (the write was rolled back)."""
+    with db.read() as session:
+        return _duplicate(code, _whose(session, actor, owner_id))
 
 
 def create_patient(
@@ -199,7 +206,7 @@ def create_patient(
             session.flush()
             audit.record(session, actor, "patient", patient.id, "create", None, snapshot(patient))
     except IntegrityError:  # a concurrent create with the same code
-        raise _duplicate(fields["code"]) from None
+        raise _raced(db, actor, owner, fields["code"]) from None
     return patient
 
 
@@ -289,7 +296,7 @@ def update_patient(
             session.flush()
             audit.record(session, actor, "patient", patient.id, "update", old, new)
     except IntegrityError:  # a concurrent create or change took the code meanwhile
-        raise _duplicate(fields["code"]) from None
+        raise _raced(db, actor, owner, fields["code"]) from None
     return patient
 
 
