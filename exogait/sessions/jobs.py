@@ -30,7 +30,7 @@ patient (a job an admin ran on their patient) and to an admin (``patients.record
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from sqlalchemy import select, update
@@ -57,11 +57,15 @@ FINAL = ("succeeded", "failed", "cancelled", "interrupted")
 MAX_ERROR = 10_000
 
 
-def best_update(history: list[dict[str, Any]] | None) -> dict[str, Any] | None:
+def best_update(
+    history: list[dict[str, Any]] | None,
+    cost: Callable[[dict[str, Any]], float] = lambda u: u["evaluation"]["cost"],
+) -> dict[str, Any] | None:
     """The update whose noise-free evaluation cost least so far, the earliest of equals (the
     rule of a finished job's result, ``Learner.result``): what a stopped job's gait saves
-    as. None without an update."""
-    return min(history, key=lambda u: u["evaluation"]["cost"]) if history else None
+    as. None without an update. ``cost`` reads an update's evaluation cost: a history
+    record's by default, or another shape's (the job runner's update events)."""
+    return min(history, key=cost) if history else None
 
 
 def create_job(

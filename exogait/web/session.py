@@ -1101,7 +1101,7 @@ class LiveSession:
         """The followed job's update event whose evaluation cost least so far."""
         with self._lock:
             updates = [e for e in self.job_events if e["type"] == "update"]
-        return min(updates, key=lambda e: e["cost"]) if updates else None
+        return job_store.best_update(updates, cost=lambda e: e["cost"])
 
     def best_theta(self) -> tuple[float, float] | None:
         """The evaluated [k, t] with the lowest cost so far in the followed job."""
