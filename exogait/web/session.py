@@ -211,6 +211,10 @@ class LiveSession:
         self.signin_id = signed.signin_id
         self._lock = threading.Lock()
         self._touch_lock = threading.Lock()
+        # viser runs callbacks on a pool of threads: two patient changes in quick succession
+        # would run at once, and the first, slower to build its patient's 3-D body, would put
+        # that body back after the second's, and drop the job the second had just followed.
+        self._patient_change = threading.RLock()  # re-entered if a change sets the patient
         self._touched: set[str] = set()  # controls changed in the browser since it last agreed
         self._closed = False
         self.result: EpisodeResult | None = None
@@ -517,6 +521,10 @@ class LiveSession:
         self._refresh_patients(select_id=p.id)
 
     def _patient_changed(self) -> None:
+        with self._patient_change:  # one at a time, each for the patient chosen by then
+            self._show_patient()
+
+    def _show_patient(self) -> None:
         row = self.patient_row()
         signins.show_patient(self.ctx.db, self.signin_id, None if row is None else row.id)
         body = self.patient_body()
