@@ -23,7 +23,7 @@ from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
 from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
-from exogait.server.jobs import JobQueue
+from exogait.server.jobs import DATABASE_FAILED, RECORD_RETRY_S, JobQueue
 from exogait.server.runner import EpisodePool, LearningJob
 from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
@@ -628,10 +628,13 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
         queue.close()
 
 
-def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(own_postgres) -> None:
+def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(
+    own_postgres, caplog: pytest.LogCaptureFixture
+) -> None:
     """During an outage a waiting job is cancelled (at once, as always: the live view's path)
     and the running job fails on its next update; both ends are written once the database is
     back, the retrying stops, and the runner goes on with the next job."""
+    caplog.set_level("INFO", logger="exogait.jobs")
     db = open_database(own_postgres.url.render_as_string(hide_password=False))
     user, _ = user_store.create_user(db, "hal", "clinician")
     queue = JobQueue(DatabaseJobStore(db), workers=1)
@@ -653,9 +656,16 @@ def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(own_post
         while (event := events.get(timeout=60)) is not None:
             got.append(event)
         assert got[-1]["type"] == "end" and got[-1]["status"] == "failed"
-        assert "OperationalError" in got[-1]["error"]
+        # In words, without the database's host, port and name that the driver's message has.
+        assert got[-1]["error"] == DATABASE_FAILED
+        time.sleep(2.5 * RECORD_RETRY_S)  # retried meanwhile, in vain
         own_postgres.unblock()
         until(lambda: queue._recorder is None, 30, "the kept ends were not all written")
+        said = [r.getMessage() for r in caplog.records if r.name == "exogait.jobs"]
+        for job, status in ((running.id, "failed"), (waiting.id, "cancelled")):
+            ends = [m for m in said if m.startswith(f"job {job} {status}")]
+            assert len(ends) == 1, said  # once, not at every retry
+            assert said.count(f"job {job}: its end ({status}) is recorded now") == 1, said
         assert job_store.load_job(db, waiting.id).status == "cancelled"
         ended = job_store.load_job(db, running.id)
         assert (ended.status, ended.error) == ("failed", got[-1]["error"])
@@ -878,8 +888,51 @@ def test_a_database_outage_is_a_503_with_retry_after(own_postgres) -> None:
         own_postgres.recreate()  # back, but empty: answering from it would be 500s
         ready = httpx.get(f"{server.url}/ready")
         assert ready.status_code == 503 and "holds no schema" in ready.json()["detail"], ready.text
+        # Every route says so too (its table is missing), logged once, with no traceback.
+        for _ in range(3):
+            r = httpx.get(f"{server.url}{API}/patients", headers=headers)
+            assert r.status_code == 503 and "holds no schema" in r.json()["detail"], r.text
+        output = server.output()
+        assert "Traceback" not in output and output.count("holds no schema") == 1, output
     finally:
         server.stop()
+
+
+def test_an_unexpected_error_is_a_500_logged_once(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Logged by the API with its traceback, and not again by the server (Starlette's own
+    handler raises the error on to uvicorn, which logs it a second time)."""
+    import uvicorn
+
+    from exogait.server.app import create_app
+
+    app = create_app(f"sqlite:///{tmp_path / 'x.sqlite3'}", workers=1, live_port=None)
+
+    async def boom() -> None:
+        raise RuntimeError("a bug")
+
+    app.add_api_route("/boom", boom)
+    port = free_port()
+    # log_config None: uvicorn's loggers reach the root logger, and caplog, unformatted.
+    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="info", log_config=None)
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    try:
+        until(lambda: server.started, 60, "the server to start")
+        with caplog.at_level("INFO"):
+            r = httpx.get(f"http://127.0.0.1:{port}/boom")
+        assert r.status_code == 500
+        assert r.json() == {"detail": "internal error; it has been logged"}
+        errors = [rec for rec in caplog.records if rec.levelname == "ERROR"]
+        assert [(rec.name, rec.getMessage()) for rec in errors] == [
+            ("exogait.api", "unexpected error")
+        ]
+        assert errors[0].exc_info is not None and "a bug" in str(errors[0].exc_info[1])
+    finally:
+        server.should_exit = True
+        thread.join(timeout=60)
 
 
 def test_a_sqlite_file_deleted_under_the_server_is_an_outage_not_a_new_database(

@@ -474,8 +474,15 @@ def test_a_mistyped_database_path_is_an_error_not_a_new_database(tmp_path: Path)
     assert out.returncode == 2
     assert out.stderr.startswith("error: EXOGAIT_DATABASE_URL: the directory"), out.stderr
     assert not missing.parent.exists()
-    # The built-in default is the one path whose directory is created.
-    out = run("users", "list", env={"HOME": str(tmp_path), "EXOGAIT_DATABASE_URL": ""})
+    # Set but empty (an unset ${VAR} in a compose file) is an error too, not the default.
+    out = run("users", "list", env={"HOME": str(tmp_path), "EXOGAIT_DATABASE_URL": " "})
+    assert out.returncode == 2
+    assert out.stderr.startswith("error: EXOGAIT_DATABASE_URL is set but empty"), out.stderr
+    assert not (tmp_path / ".local").exists()
+    # The built-in default (the variable unset) is the one path whose directory is created.
+    unset = {k: v for k, v in os.environ.items() if k != "EXOGAIT_DATABASE_URL"}
+    out = subprocess.run([EXOGAIT, "users", "list"], capture_output=True, text=True,
+                         timeout=120, env={**unset, "HOME": str(tmp_path)})  # fmt: skip
     assert out.returncode == 0, out.stderr
     assert (tmp_path / ".local/share/exogait/exogait.sqlite3").is_file()
 

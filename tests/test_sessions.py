@@ -5,7 +5,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import signal
+import socket
+import stat
 import subprocess
 import sys
 import threading
@@ -21,7 +24,7 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import event, inspect, text
 from sqlalchemy import update as sa_update
 from sqlalchemy.engine import make_url
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlalchemy.orm.exc import DetachedInstanceError
 
 import exogait
@@ -46,7 +49,7 @@ from exogait.sessions import (
     users,
 )
 from exogait.sessions import db as dbmod
-from exogait.sessions.lease import ServerLease
+from exogait.sessions.lease import PG_SERVER_KEEPALIVES, ServerLease
 from exogait.sessions.tables import Base, Job, SignIn
 from exogait.stamp import science_stamp
 
@@ -201,6 +204,11 @@ def test_resolve_url(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     assert not (tmp_path / "typo").exists()
     url = "postgresql+psycopg://postgres@127.0.0.1:5432/test"
     assert resolve_url(url) == url
+    # Set but empty (an unset ${VAR} in a compose file): never the default file instead.
+    for empty in ("", "  "):
+        monkeypatch.setenv(dbmod.ENV_VAR, empty)
+        with pytest.raises(Invalid, match=f"{dbmod.ENV_VAR} is set but empty: give a database"):
+            resolve_url(None)
     for bad, words in [
         ("mysql://u@h/db", "only sqlite and postgresql"),
         ("sqlite://", "in-memory"),
@@ -210,6 +218,62 @@ def test_resolve_url(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     ]:
         with pytest.raises(Invalid, match=words):
             resolve_url(bad)
+
+
+def test_a_new_sqlite_database_is_its_owners_alone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Patients' data: not readable by the machine's other users, whatever the umask."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.delenv(dbmod.ENV_VAR, raising=False)
+    old_umask = os.umask(0o022)
+    try:
+        with dbmod.open_database(None) as db:
+            users.create_user(db, "alice", "clinician")
+            default = Path(make_url(db.url).database)
+            files = [default, Path(f"{default}-wal"), Path(f"{default}-shm")]
+            assert all(f.exists() for f in files)
+            assert {f.name: stat.S_IMODE(f.stat().st_mode) for f in files} == {
+                f.name: 0o600 for f in files
+            }
+        assert stat.S_IMODE(default.parent.stat().st_mode) == 0o700
+        # A file given by hand too; an existing file keeps its mode (the owner chose it).
+        given = tmp_path / "given.sqlite3"
+        dbmod.open_database(str(given)).close()
+        assert stat.S_IMODE(given.stat().st_mode) == 0o600
+        kept = tmp_path / "kept.sqlite3"
+        kept.touch(mode=0o640)
+        kept.chmod(0o640)
+        dbmod.open_database(str(kept)).close()
+        assert stat.S_IMODE(kept.stat().st_mode) == 0o640
+    finally:
+        os.umask(old_umask)
+
+
+def test_a_postgresql_database_that_never_answers_fails_in_seconds(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A port that takes the connection and then says nothing (a hung database, a stuck
+    proxy): the attempt gives up after libpq's connect_timeout, where it would hang."""
+    monkeypatch.setitem(dbmod.PG_CONNECT_ARGS, "connect_timeout", 2)
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        url = f"postgresql://postgres@127.0.0.1:{silent.getsockname()[1]}/test"
+        outcome: list[BaseException | None] = []
+
+        def connect() -> None:
+            try:
+                with dbmod.make_engine(url).connect():
+                    outcome.append(None)
+            except BaseException as exc:  # noqa: BLE001 - the test reads it
+                outcome.append(exc)
+
+        attempt = threading.Thread(target=connect, daemon=True)
+        attempt.start()
+        attempt.join(timeout=30)
+        assert outcome, "the connection attempt still hangs after 30 s"
+        assert isinstance(outcome[0], OperationalError), outcome[0]
 
 
 def test_sqlite_runs_in_wal_mode_with_foreign_keys(tmp_path: Path) -> None:
@@ -1038,6 +1102,26 @@ def _lease_holder(url: str) -> int | None:
             )
     finally:
         engine.dispose()
+
+
+def test_postgresql_frees_the_lease_of_a_dead_host_within_about_a_minute(
+    postgres_url: str,
+) -> None:
+    """Only PostgreSQL's own keepalives end the session of a host that died (the client's
+    act on the client's socket); the system's default is two hours."""
+    lease = ServerLease(postgres_url)
+    try:
+        seen = {
+            name: int(lease._connection.scalar(  # type: ignore[union-attr]
+                text("SELECT setting FROM pg_settings WHERE name = :n"), {"n": name}
+            ))
+            for name in PG_SERVER_KEEPALIVES
+        }  # fmt: skip
+        assert seen == PG_SERVER_KEEPALIVES
+        idle, interval, count = (seen[f"tcp_keepalives_{n}"] for n in ("idle", "interval", "count"))
+        assert idle + interval * count <= 90
+    finally:
+        lease.release()
 
 
 def test_a_postgresql_lease_whose_session_ends_is_taken_again_or_reported_lost(

@@ -235,11 +235,18 @@ def _field_error(error: dict[str, Any]) -> dict[str, str]:
     return {"field": field, "message": error["msg"], "type": error["type"]}
 
 
-class BodyLimit:
-    """ASGI middleware: 413 for a request body over ``MAX_BODY_BYTES``, before any of it is
-    read when its Content-Length says so, else (a chunked body) as soon as that much has come
-    to a route that reads it: FastAPI reads a body whole, before it checks the token (a route
-    that takes no body reads one after the token, to refuse it)."""
+async def send_json(send: Any, status: int, detail: str) -> None:
+    """An ASGI answer ``{"detail": detail}`` from a middleware, outside FastAPI's responses."""
+    body = json.dumps({"detail": detail}).encode()
+    await send({"type": "http.response.start", "status": status, "headers": [
+        (b"content-type", b"application/json"),
+        (b"content-length", str(len(body)).encode()),
+    ]})  # fmt: skip
+    await send({"type": "http.response.body", "body": body})
+
+
+class HttpMiddleware:
+    """An ASGI middleware that acts on HTTP requests only (``http``), passing the rest on."""
 
     def __init__(self, app: Any) -> None:
         self.app = app
@@ -247,15 +254,45 @@ class BodyLimit:
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
-            return
+        else:
+            await self.http(scope, receive, send)
+
+    async def http(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        raise NotImplementedError
+
+
+class Unexpected(HttpMiddleware):
+    """An unexpected error is logged once, with its traceback, and answered with a 500 that
+    shows nothing of it. (Starlette's handler for ``Exception`` answers, then raises the error
+    again for the server, which logs the traceback a second time.)"""
+
+    async def http(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        started = False
+
+        async def send_started(message: dict[str, Any]) -> None:
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_started)
+        except Exception:
+            if started:  # half an answer is out: the server can only cut it short
+                raise
+            log.exception("unexpected error")
+            await send_json(send, 500, "internal error; it has been logged")
+
+
+class BodyLimit(HttpMiddleware):
+    """413 for a request body over ``MAX_BODY_BYTES``, before any of it is read when its
+    Content-Length says so, else (a chunked body) as soon as that much has come to a route
+    that reads it: FastAPI reads a body whole, before it checks the token (a route that takes
+    no body reads one after the token, to refuse it)."""
+
+    async def http(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         length = dict(scope["headers"]).get(b"content-length", b"0")
         if not length.isdigit() or int(length) > MAX_BODY_BYTES:
-            body = json.dumps({"detail": TOO_BIG}).encode()
-            await send({"type": "http.response.start", "status": 413, "headers": [
-                (b"content-type", b"application/json"),
-                (b"content-length", str(len(body)).encode()),
-            ]})  # fmt: skip
-            await send({"type": "http.response.body", "body": body})
+            await send_json(send, 413, TOO_BIG)
             return
         received = 0
 
@@ -307,6 +344,7 @@ def create_app(
         lifespan=lifespan,
     )
     app.add_middleware(BodyLimit)
+    app.add_middleware(Unexpected)  # added last: the outermost of the two
 
     def answer_with(status: int):
         async def handler(_: Request, exc: Exception) -> JSONResponse:
@@ -356,11 +394,6 @@ def create_app(
     async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:
         errors = [_field_error(e) for e in exc.errors()]
         return JSONResponse({"detail": errors}, status_code=422)
-
-    @app.exception_handler(Exception)
-    async def unexpected(_: Request, exc: Exception) -> JSONResponse:
-        log.exception("unexpected error")
-        return JSONResponse({"detail": "internal error; it has been logged"}, status_code=500)
 
     app.include_router(live_router())
 

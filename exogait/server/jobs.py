@@ -30,7 +30,7 @@ from exogait.models.learning import LearnSpec, UpdateRecord
 from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
-from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict
+from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict, DatabaseGone
 from exogait.sessions.jobs import SERVER_STOPPED
 from exogait.sessions.tables import Job, User
 
@@ -64,14 +64,22 @@ def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[
     return {"type": "update", **event.to_dict()}
 
 
+DATABASE_FAILED = (
+    "the database could not be reached during the job (the server's log says why): resume the "
+    "job once it is back"
+)
+"""A job's error when the database failed it: the driver's message names the database's host,
+port and name, for the log, not for clinicians; and after its first line come the SQL
+statement and its parameters, as long as a checkpoint."""
+
+
 def _failure(exc: Exception) -> str:
     """The error message of a job that failed with ``exc``, as stored and streamed."""
-    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, DatabaseGone):
+        return exc.public
     if isinstance(exc, DATABASE_UNAVAILABLE):
-        # What follows the first line is the SQL statement and its parameters: noise to a
-        # reader, and as long as a checkpoint.
-        text = text.splitlines()[0]
-    return text[: job_store.MAX_ERROR]
+        return DATABASE_FAILED
+    return f"{type(exc).__name__}: {exc}"[: job_store.MAX_ERROR]
 
 
 class QueueFull(Exception):
@@ -400,9 +408,13 @@ class JobQueue:
         """Record a job's end. If the database cannot be reached, keep the end (retried
         every ``RECORD_RETRY_S``) and re-raise; an end it refuses (``Conflict``: someone
         else ended the job) is dropped and re-raised."""
-        log.info("job %s %s%s", job_id, end.status, f": {end.error}" if end.error else "")
+        retried = self._unrecorded.get(job_id) is end  # (a dict read: atomic)
+        if not retried:  # said once, not at every retry of an outage
+            log.info("job %s %s%s", job_id, end.status, f": {end.error}" if end.error else "")
         try:
             self.store.finished(job_id, end.status, end.result, end.error)
+            if retried:
+                log.info("job %s: its end (%s) is recorded now", job_id, end.status)
         except DATABASE_UNAVAILABLE:
             with self._lock:
                 self._unrecorded[job_id] = end

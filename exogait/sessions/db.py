@@ -25,13 +25,14 @@ import os
 import sqlite3
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
 
 from sqlalchemy import Connection, Engine, create_engine, event, inspect, text
 from sqlalchemy.engine import URL, make_url
+from sqlalchemy.exc import ProgrammingError
 from sqlalchemy.orm import Session, sessionmaker
 
 from exogait.sessions.errors import DatabaseGone, Invalid
@@ -47,7 +48,19 @@ history): ``migrate`` judges a database's revision without loading Alembic, a th
 second of every command that opens the database."""
 HEAD_REVISION = REVISIONS[-1]
 SQLITE_BUSY_TIMEOUT_S = 30.0
+PG_CONNECT_ARGS = {"connect_timeout": 10, "keepalives": 1, "keepalives_idle": 30,
+                   "keepalives_interval": 10, "keepalives_count": 3}  # fmt: skip
+"""libpq's settings for every PostgreSQL connection: a connection attempt (the database's
+answer included) gives up after 10 s, and TCP keepalives notice a database host that died
+after about a minute, instead of the system's two hours: a request then fails, and says so,
+where it would hang."""
+PRIVATE_DIR_MODE = 0o700
+PRIVATE_FILE_MODE = 0o600
+"""A SQLite database this module creates, and the default one's directory: the owner's
+alone (patients' data). SQLite gives its -wal and -shm files the database file's mode."""
 _WRITE_OPTION = "exogait_write"
+UNDEFINED_TABLE = "42P01"
+"""PostgreSQL's SQLSTATE for a table that does not exist."""
 _PG_MIGRATION_LOCK = 0x65786F67  # "exog": one migration at a time per PostgreSQL database
 _MIGRATING = threading.Lock()  # Alembic's context is process-global: one migration at a time
 
@@ -77,11 +90,19 @@ class SchemaNewer(Invalid):
 def resolve_url(url: str | None = None) -> str:
     """The database URL to use (module docstring), normalised; raises ``Invalid`` if unusable."""
     if url is None:
-        env = os.environ.get(ENV_VAR, "").strip()
-        if env:
+        if ENV_VAR in os.environ:
+            env = os.environ[ENV_VAR].strip()
+            # Set but empty is what an unset ${VAR} in a compose file or an empty line of a
+            # service's environment file gives: never the default file in its place, which a
+            # container would lose.
+            if not env:
+                raise Invalid(
+                    f"{ENV_VAR} is set but empty: give a database URL, or unset it for the "
+                    f"default SQLite file {DEFAULT_SQLITE_PATH}"
+                )
             return _normalise(env, source=ENV_VAR)
         path = DEFAULT_SQLITE_PATH.expanduser()
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(mode=PRIVATE_DIR_MODE, parents=True, exist_ok=True)
         return URL.create("sqlite", database=str(path)).render_as_string(hide_password=False)
     if not isinstance(url, str) or not url.strip():
         raise Invalid(f"database url must be a non-empty string, got {url!r}")
@@ -136,6 +157,7 @@ def make_engine(url: str | None = None, *, create_file: bool = True) -> Engine:
     resolved = make_url(resolve_url(url))
     if resolved.get_backend_name() == "sqlite":
         if create_file:
+            _create_private(Path(str(resolved.database)))
             engine = create_engine(
                 resolved, connect_args={"timeout": SQLITE_BUSY_TIMEOUT_S}, hide_parameters=True
             )
@@ -150,7 +172,16 @@ def make_engine(url: str | None = None, *, create_file: bool = True) -> Engine:
             )
         _configure_sqlite(engine)
         return engine
-    return create_engine(resolved, pool_pre_ping=True, hide_parameters=True)
+    return create_engine(
+        resolved, pool_pre_ping=True, hide_parameters=True, connect_args=PG_CONNECT_ARGS
+    )
+
+
+def _create_private(path: Path) -> None:
+    """An empty file (SQLite makes a database of it) readable by its owner alone, unless the
+    file exists: SQLite would create it with the umask's mode, usually readable by all."""
+    with suppress(FileExistsError):
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, PRIVATE_FILE_MODE))
 
 
 def _configure_sqlite(engine: Engine) -> None:
@@ -220,16 +251,27 @@ class Database:
     def read(self) -> Iterator[Session]:
         """A transaction for reading; closed (rolled back) at the end, rows stay loaded."""
         self._check_file()
-        with self._sessions() as session:
+        with self._schema_kept(), self._sessions() as session:
             yield session
 
     @contextmanager
     def write(self) -> Iterator[Session]:
         """A write transaction, committed when the block ends without an exception."""
         self._check_file()
-        with self._sessions() as session, session.begin():
+        with self._schema_kept(), self._sessions() as session, session.begin():
             session.connection(execution_options={_WRITE_OPTION: True})
             yield session
+
+    @contextmanager
+    def _schema_kept(self) -> Iterator[None]:
+        """``DatabaseGone`` in place of a missing table (PostgreSQL's undefined_table, 42P01),
+        if the schema went: the database was dropped and made anew under the server."""
+        try:
+            yield
+        except ProgrammingError as exc:
+            if getattr(exc.orig, "sqlstate", None) == UNDEFINED_TABLE:
+                self.ping()  # raises DatabaseGone if so, saying what the database holds
+            raise
 
     def ping(self) -> None:
         """Ask the database for its schema's revision: raises as any read would if it cannot

@@ -13,7 +13,7 @@ them; the lease makes "one server per database" a rule rather than advice.
 
 The operating system frees the file lock when the process dies, however it dies; PostgreSQL
 frees the advisory lock when the session ends (for a host that died, when TCP keepalives
-notice: ``PG_CONNECT_ARGS``).
+notice: ``PG_SERVER_KEEPALIVES``).
 """
 
 from __future__ import annotations
@@ -30,18 +30,19 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
-from exogait.sessions.db import resolve_url
+from exogait.sessions.db import PG_CONNECT_ARGS, resolve_url
 from exogait.sessions.errors import Conflict, Invalid
 
 log = logging.getLogger("exogait.lease")
 
 _PG_SERVER_LOCK = 0x65786F73  # "exos"; the second key is the schema's hash
 TAKEN = "another exogait server is serving this database ({where}); stop it first"
-PG_CONNECT_ARGS = {"connect_timeout": 10, "keepalives": 1, "keepalives_idle": 30,
-                   "keepalives_interval": 10, "keepalives_count": 3}  # fmt: skip
-"""The lease's connection: TCP keepalives, so that PostgreSQL ends the session of a server
-whose host died (freeing its lease) after about a minute, not after the system's two hours;
-a connection attempt gives up after 10 s."""
+PG_SERVER_KEEPALIVES = {"tcp_keepalives_idle": 30, "tcp_keepalives_interval": 10,
+                        "tcp_keepalives_count": 3}  # fmt: skip
+"""PostgreSQL's own TCP keepalives (s) for the lease's session: they, not the client's, make it
+end the session of a server whose host died, freeing the lease after about a minute instead
+of the system's two hours. Set on the session (``SET``), not as a startup option, which a
+connection pooler may refuse."""
 PG_CHECK_S = 10.0
 """How often a PostgreSQL lease checks that its session is alive."""
 
@@ -90,6 +91,8 @@ class ServerLease:
         except BaseException:
             engine.dispose()
             raise
+        for name, value in PG_SERVER_KEEPALIVES.items():
+            connection.execute(text(f"SET {name} = {int(value)}"))
         schema = connection.scalar(text("SELECT current_schema()"))
         taken = not connection.scalar(
             text("SELECT pg_try_advisory_lock(:key, hashtext(current_schema()))"),
