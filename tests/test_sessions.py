@@ -250,6 +250,19 @@ def test_a_new_sqlite_database_is_its_owners_alone(
         os.umask(old_umask)
 
 
+def test_a_sqlite_file_that_cannot_be_made_is_a_one_line_error() -> None:
+    with pytest.raises(Invalid, match="cannot create the SQLite file /proc/x.sqlite3: "):
+        dbmod.open_database("/proc/x.sqlite3")  # a directory where no file can be made
+
+
+def test_a_urls_own_connection_options_win_over_the_defaults() -> None:
+    url = make_url("postgresql+psycopg://u@127.0.0.1:5432/db?connect_timeout=30")
+    given = dbmod.pg_connect_args(url)
+    assert "connect_timeout" not in given  # the URL's 30 s, not our 10
+    assert given == {k: v for k, v in dbmod.PG_CONNECT_ARGS.items() if k != "connect_timeout"}
+    assert dbmod.pg_connect_args(make_url("postgresql+psycopg://u@h/db")) == dbmod.PG_CONNECT_ARGS
+
+
 def test_a_postgresql_database_that_never_answers_fails_in_seconds(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -65,8 +65,8 @@ def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[
 
 
 DATABASE_FAILED = (
-    "the database could not be reached during the job (the server's log says why): resume the "
-    "job once it is back"
+    "the database failed or could not be reached during the job (the server's log says why): "
+    "resume the job once it is back"
 )
 """A job's error when the database failed it: the driver's message names the database's host,
 port and name, for the log, not for clinicians; and after its first line come the SQL

@@ -25,7 +25,7 @@ import os
 import sqlite3
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -49,11 +49,13 @@ second of every command that opens the database."""
 HEAD_REVISION = REVISIONS[-1]
 SQLITE_BUSY_TIMEOUT_S = 30.0
 PG_CONNECT_ARGS = {"connect_timeout": 10, "keepalives": 1, "keepalives_idle": 30,
-                   "keepalives_interval": 10, "keepalives_count": 3}  # fmt: skip
-"""libpq's settings for every PostgreSQL connection: a connection attempt (the database's
-answer included) gives up after 10 s, and TCP keepalives notice a database host that died
-after about a minute, instead of the system's two hours: a request then fails, and says so,
-where it would hang."""
+                   "keepalives_interval": 10, "keepalives_count": 3,
+                   "tcp_user_timeout": 60_000}  # fmt: skip
+"""libpq's settings for every PostgreSQL connection, unless its URL gives its own: a
+connection attempt (the database's answer included) gives up after 10 s, and a database host
+that died is noticed after about a minute, instead of the system's two hours (keepalives, on
+an idle connection) or fifteen minutes (``tcp_user_timeout``, ms: data sent and never
+acknowledged): a request then fails, and says so, where it would hang."""
 PRIVATE_DIR_MODE = 0o700
 PRIVATE_FILE_MODE = 0o600
 """A SQLite database this module creates, and the default one's directory: the owner's
@@ -173,15 +175,25 @@ def make_engine(url: str | None = None, *, create_file: bool = True) -> Engine:
         _configure_sqlite(engine)
         return engine
     return create_engine(
-        resolved, pool_pre_ping=True, hide_parameters=True, connect_args=PG_CONNECT_ARGS
+        resolved, pool_pre_ping=True, hide_parameters=True, connect_args=pg_connect_args(resolved)
     )
+
+
+def pg_connect_args(url: URL) -> dict[str, Any]:
+    """``PG_CONNECT_ARGS`` but those the URL sets (``?connect_timeout=30``): SQLAlchemy lets
+    ``connect_args`` override the URL's, and the administrator's choice must win."""
+    return {name: value for name, value in PG_CONNECT_ARGS.items() if name not in url.query}
 
 
 def _create_private(path: Path) -> None:
     """An empty file (SQLite makes a database of it) readable by its owner alone, unless the
     file exists: SQLite would create it with the umask's mode, usually readable by all."""
-    with suppress(FileExistsError):
+    try:
         os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, PRIVATE_FILE_MODE))
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise Invalid(f"cannot create the SQLite file {path}: {exc.strerror}") from None
 
 
 def _configure_sqlite(engine: Engine) -> None:

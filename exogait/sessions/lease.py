@@ -30,7 +30,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
-from exogait.sessions.db import PG_CONNECT_ARGS, resolve_url
+from exogait.sessions.db import pg_connect_args, resolve_url
 from exogait.sessions.errors import Conflict, Invalid
 
 log = logging.getLogger("exogait.lease")
@@ -85,24 +85,24 @@ class ServerLease:
         self._fd = fd
 
     def _acquire_postgres(self) -> Connection:
-        engine = create_engine(make_url(self.url), poolclass=NullPool, connect_args=PG_CONNECT_ARGS)
+        url = make_url(self.url)
+        engine = create_engine(url, poolclass=NullPool, connect_args=pg_connect_args(url))
         try:
             connection = engine.connect().execution_options(isolation_level="AUTOCOMMIT")
-        except BaseException:
+            for name, value in PG_SERVER_KEEPALIVES.items():
+                connection.execute(text(f"SET {name} = {int(value)}"))
+            schema = connection.scalar(text("SELECT current_schema()"))
+            taken = not connection.scalar(
+                text("SELECT pg_try_advisory_lock(:key, hashtext(current_schema()))"),
+                {"key": _PG_SERVER_LOCK},
+            )
+        except BaseException:  # (closing the engine closes its connection: no pool)
             engine.dispose()
             raise
-        for name, value in PG_SERVER_KEEPALIVES.items():
-            connection.execute(text(f"SET {name} = {int(value)}"))
-        schema = connection.scalar(text("SELECT current_schema()"))
-        taken = not connection.scalar(
-            text("SELECT pg_try_advisory_lock(:key, hashtext(current_schema()))"),
-            {"key": _PG_SERVER_LOCK},
-        )
         if taken:
             connection.close()
             engine.dispose()
-            where = f"schema {schema} of {make_url(self.url).render_as_string()}"
-            raise Conflict(TAKEN.format(where=where))
+            raise Conflict(TAKEN.format(where=f"schema {schema} of {url.render_as_string()}"))
         return connection
 
     def _watch(self) -> None:
