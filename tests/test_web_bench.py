@@ -95,7 +95,8 @@ def test_nice_lowering_reaches_every_browser_process_and_spares_this_one(
     before = {pid: _threads(pid) for pid in browsers}
     other_nice = {pid: _nice(pid) for pid in others}
 
-    assert lower_browser_priority(None) >= len(browsers)
+    lowered, how = lower_browser_priority(None)
+    assert lowered >= len(browsers) and how == f"nice {LOWEST_PRIORITY}"
 
     for pid, tids in before.items():
         niceness = {_nice(tid) for tid in tids} - {None}
@@ -112,15 +113,16 @@ def test_idle_group_takes_every_browser_process_only_and_is_removed() -> None:
         pytest.skip("an idle CPU group needs root (the bench then uses nice 19, tested above)")
     own_group = _cpu_cgroup(os.getpid())
     with idle_cpu_group() as group:
-        # Root on Linux with a CPU controller, as on these machines and in CI.
-        assert group is not None
+        if group is None:  # e.g. a container's read-only cgroup file system
+            pytest.skip("no CPU cgroup can be made here (the bench then uses nice 19)")
         assert (group / "cpu.idle").read_text().strip() == "1"
         with sync_playwright() as p:
             launched = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             try:
                 launched.new_page().set_content("<p>a renderer</p>")
                 browsers, others = _processes()
-                assert lower_browser_priority(group) >= len(browsers)
+                lowered, how = lower_browser_priority(group)
+                assert lowered >= len(browsers) and how == "idle CPU priority"
                 inside = {int(pid) for pid in (group / "cgroup.procs").read_text().split()}
                 assert set(browsers) <= inside
                 assert os.getpid() not in inside and not set(others) & inside
@@ -157,7 +159,8 @@ def test_a_killed_bench_leaves_no_idle_group_behind() -> None:
     if os.geteuid() != 0:
         pytest.skip("an idle CPU group needs root")
     with idle_cpu_group() as group:
-        assert group is not None
+        if group is None:
+            pytest.skip("no CPU cgroup can be made here")
         stale = group.parent / "exogait-bench-999999999"  # above Linux's largest pid
         stale.mkdir()
     with idle_cpu_group() as again:

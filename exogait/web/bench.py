@@ -151,28 +151,32 @@ def _release(group: Path) -> None:
         group.rmdir()
 
 
-def lower_browser_priority(group: Path | None) -> int:
+def lower_browser_priority(group: Path | None) -> tuple[int, str]:
     """Give every browser process this one started only the CPU the server leaves; return how
-    many.
+    many, and how (``"idle CPU priority"`` or ``"nice 19"``).
 
     With an idle CPU group (``idle_cpu_group``), each browser moves into it, with every thread
-    and every process it starts later. Without one, each browser's threads and its autogroup get
+    and every process it starts later. Without one (or if it took none), each browser's
+    threads and its autogroup get
     nice 19: Playwright starts each browser in a session of its own, and with the kernel's
     autogroup scheduling each session is one group that gets as much CPU as this whole server
     (five software-rendering browsers would take five sixths of the two cores), and chromium
     raises its own render threads to nice -8.
     """
-    own_group = _autogroup(os.getpid())
-    done = 0
-    for pid in _browser_processes():
-        if group is not None:
+    if group is not None:
+        moved = 0
+        for pid in _browser_processes():
             try:
                 with open(group / "cgroup.procs", "w") as f:
                     f.write(str(pid))
-            except OSError:  # ended meanwhile
+                moved += 1
+            except OSError:  # ended meanwhile, or refused (cgroup v1, real-time threads)
                 continue
-            done += 1
-            continue
+        if moved:
+            return moved, "idle CPU priority"
+    own_group = _autogroup(os.getpid())
+    done = 0
+    for pid in _browser_processes():
         try:
             threads = os.listdir(f"/proc/{pid}/task")
         except OSError:
@@ -185,7 +189,7 @@ def lower_browser_priority(group: Path | None) -> int:
             with contextlib.suppress(OSError):  # a thread that ended meanwhile
                 os.setpriority(os.PRIO_PROCESS, int(tid), LOWEST_PRIORITY)
         done += 1
-    return done
+    return done, f"nice {LOWEST_PRIORITY}"
 
 
 def _autogroup(pid: int) -> str | None:
@@ -379,9 +383,9 @@ def bench_web(seconds: float = 5.0, changes: int = 10, many: int = 5) -> Iterato
                     first.wait_for_timeout(2000)  # every page past its first episode
                     plural = "s" if n > 1 else ""
                     yield _pose_rates(f"{n} browser{plural}", first, pages, frames, server, seconds)
-                    if n > 1 and lower_browser_priority(idle_group):
+                    lowered, how = lower_browser_priority(idle_group) if n > 1 else (0, "")
+                    if lowered:
                         first.wait_for_timeout(1000)
-                        how = "idle CPU priority" if idle_group else f"nice {LOWEST_PRIORITY}"
                         yield _pose_rates(
                             f"{n} browsers at {how}", first, pages, frames, server, seconds
                         )

@@ -214,7 +214,9 @@ class LiveSession:
         # viser runs callbacks on a pool of threads: two patient changes in quick succession
         # would run at once, and the first, slower to build its patient's 3-D body, would put
         # that body back after the second's, and drop the job the second had just followed.
-        self._patient_change = threading.RLock()  # re-entered if a change sets the patient
+        # Held too where a job is followed for the patient shown, and where the patient list
+        # is re-read (whose setting of the patient re-enters it, through viser's callback).
+        self._patient_change = threading.RLock()
         self._touched: set[str] = set()  # controls changed in the browser since it last agreed
         self._closed = False
         self.result: EpisodeResult | None = None
@@ -486,13 +488,14 @@ class LiveSession:
     def _refresh_patients(self, select_id: int | None = None) -> None:
         """Re-read the clinician's patients (added or renamed since the tab opened); keep the
         one shown, or show ``select_id``."""
-        current = self.patient_row()
-        wanted = select_id if select_id is not None else (current.id if current else None)
-        self._patients = patient_store.list_patients(self.ctx.db, self.user)
-        names = self._patient_names()
-        keep = [self._patient_label(p) for p in self._patients if p.id == wanted]
-        self.patient.options = tuple(names)
-        self.patient.value = keep[0] if keep else names[0]
+        with self._patient_change:
+            current = self.patient_row()
+            wanted = select_id if select_id is not None else (current.id if current else None)
+            self._patients = patient_store.list_patients(self.ctx.db, self.user)
+            names = self._patient_names()
+            keep = [self._patient_label(p) for p in self._patients if p.id == wanted]
+            self.patient.options = tuple(names)
+            self.patient.value = keep[0] if keep else names[0]
 
     def _add_patient(self) -> None:
         """A new patient of this clinician, from the form; shown at once."""
@@ -909,22 +912,23 @@ class LiveSession:
             job = job_store.get_job(self.ctx.db, self.user, job_id)
         except DATABASE_UNAVAILABLE:  # the job is followed on the next page open
             return
-        row = self.patient_row()
-        if job is None or row is None or job.patient_id != row.id:
-            return
-        with self._lock:  # this tab's own job (being started or resumed here) is followed
-            own = job_id == self.job_id or self._starting
-            running = self._job_running
-        if own:
-            return
-        if running:  # the job shown goes on being shown (and cancellable) here
-            self.notify(
-                "Another learning job",
-                f"job {job_id} was queued for {row.code} too (another tab or a script); "
-                f"job {self.job_id} stays shown here",
-            )
-            return
-        self._follow(job_id)
+        with self._patient_change:  # the patient checked is the one still shown
+            row = self.patient_row()
+            if job is None or row is None or job.patient_id != row.id:
+                return
+            with self._lock:  # this tab's own job (being started or resumed here) is followed
+                own = job_id == self.job_id or self._starting
+                running = self._job_running
+            if own:
+                return
+            if running:  # the job shown goes on being shown (and cancellable) here
+                self.notify(
+                    "Another learning job",
+                    f"job {job_id} was queued for {row.code} too (another tab or a script); "
+                    f"job {self.job_id} stays shown here",
+                )
+                return
+            self._follow(job_id)
 
     def _follow_active_job(self) -> None:
         """On opening (or switching patient), pick up a job already running for the patient."""
