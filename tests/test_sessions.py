@@ -182,6 +182,24 @@ def test_servers_starting_together_migrate_once(db_url: str) -> None:
     assert dbmod.current_revision(db_url) == dbmod.head_revision()
 
 
+def test_the_schema_is_never_mixed_into_another_applications_database(db_url: str) -> None:
+    """The maintenance database ``postgres``, or one another application uses, named by
+    mistake: refused, and left as it was."""
+    from sqlalchemy import create_engine
+
+    engine = create_engine(db_url)
+    try:
+        with engine.begin() as connection:
+            connection.execute(text("CREATE TABLE other_app (id integer PRIMARY KEY)"))
+        for look in (dbmod.open_database, dbmod.schema_revision):  # (db status asks this)
+            with pytest.raises(Invalid, match=r"holds tables that are not exogait's \(other_app"):
+                look(db_url)
+        with engine.connect() as connection:
+            assert inspect(connection).get_table_names() == ["other_app"]
+    finally:
+        engine.dispose()
+
+
 def test_resolve_url(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("HOME", str(tmp_path))
     monkeypatch.delenv(dbmod.ENV_VAR, raising=False)

@@ -351,10 +351,26 @@ def migrate(url: str | None = None, *, upgrade: bool = True) -> str:
                     connection.execute(
                         text("SELECT pg_advisory_xact_lock(:key)"), {"key": _PG_MIGRATION_LOCK}
                     )
+                # Read under the lock: another process may have just given it the schema.
+                if _revision(connection) is None:
+                    _refuse_foreign_tables(connection)
                 command.upgrade(alembic_config(connection), "head")
     finally:
         engine.dispose()
     return resolved
+
+
+def _refuse_foreign_tables(connection: Connection) -> None:
+    """``Invalid`` if a database without exogait's schema holds tables: another application's,
+    or PostgreSQL's maintenance database ``postgres`` named by mistake. The schema is given to
+    an empty database only, never mixed into another's."""
+    tables = sorted(inspect(connection).get_table_names())
+    if tables:
+        shown = ", ".join(tables[:5]) + (f" and {len(tables) - 5} more" if len(tables) > 5 else "")
+        raise Invalid(
+            f"the database holds tables that are not exogait's ({shown}) and no exogait "
+            "schema: give exogait an empty database of its own"
+        )
 
 
 def _revision(where: Engine | Connection) -> str | None:
@@ -369,13 +385,18 @@ def _revision(where: Engine | Connection) -> str | None:
 
 def schema_revision(url: str | None = None) -> str | None:
     """The revision the database at ``resolve_url(url)`` is at (None: no schema yet, or no
-    SQLite file: asking does not make one)."""
+    SQLite file: asking does not make one); ``Invalid`` if, without one, it holds another
+    application's tables (``migrate`` would refuse it)."""
     resolved = make_url(resolve_url(url))
     if resolved.get_backend_name() == "sqlite" and not Path(str(resolved.database)).exists():
         return None
     engine = make_engine(url)
     try:
-        return _revision(engine)
+        with engine.connect() as connection:
+            revision = _revision(connection)
+            if revision is None:
+                _refuse_foreign_tables(connection)
+            return revision
     finally:
         engine.dispose()
 
