@@ -876,11 +876,21 @@ def test_a_database_outage_is_a_503_with_retry_after(own_postgres) -> None:
         headers = {"Authorization": f"Bearer {token}"}
         assert httpx.get(f"{server.url}{API}/patients", headers=headers).status_code == 200
         assert httpx.get(f"{server.url}/ready").json()["status"] == "ready"
+        signed = httpx.post(f"{server.url}/live/signin", data={"token": token})
+        assert signed.status_code == 303
         own_postgres.drop()  # the database goes away under the running server
         r = httpx.get(f"{server.url}{API}/patients", headers=headers)
         assert r.status_code == 503, r.text
         assert r.json() == {"detail": "the database is unavailable; try again later"}
         assert int(r.headers["Retry-After"]) > 0
+        # A clinician's browser is told in words, on the sign-in page, not in JSON.
+        for answer in (
+            httpx.post(f"{server.url}/live/signin", data={"token": token}),
+            httpx.get(f"{server.url}/live/", cookies=signed.cookies),
+        ):
+            assert answer.status_code == 503 and int(answer.headers["Retry-After"]) > 0
+            assert answer.headers["content-type"].startswith("text/html")
+            assert "The database is unavailable; try again in a moment." in answer.text
         assert httpx.get(f"{server.url}/health").status_code == 200  # the server lives on
         # ... but is not ready: a load balancer sends its clinicians elsewhere.
         ready = httpx.get(f"{server.url}/ready")

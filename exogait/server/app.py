@@ -58,7 +58,7 @@ from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
-from exogait.sessions.errors import DATABASE_UNAVAILABLE, DatabaseGone
+from exogait.sessions.errors import DATABASE_UNAVAILABLE, RETRY_AFTER_S, DatabaseGone
 from exogait.sessions.lease import ServerLease
 from exogait.sessions.tables import User
 from exogait.web.proxy import close_upstream, live_router
@@ -71,7 +71,6 @@ log = logging.getLogger("exogait.api")
 EPISODE_TIMEOUT_S = 60.0
 KEEP_ALIVE_S = 15.0
 """An event stream sends a comment line after this long without an event."""
-RETRY_AFTER_S = 30
 MAX_BODY_BYTES = 1 << 20
 """The largest request body (1 MiB; a profile or a job spec is under 2 kB): a larger one is
 refused before it is read, rather than parsed and then found invalid."""

@@ -29,6 +29,9 @@ DATABASE_UNAVAILABLE: tuple[type[Exception], ...] = (OperationalError, PoolTimeo
 """What a storage call raises when the database cannot be reached, went away, or stayed busy
 past the timeouts (HTTP 503: the request may be tried again), or is no longer the one opened
 (``DatabaseGone``: a 503 too, but nothing comes back until an administrator restores it)."""
+RETRY_AFTER_S = 30
+"""How long a client is asked to wait (HTTP Retry-After, s) after a 503 of an unreachable
+database, or a 429 of a full job queue."""
 
 
 class Invalid(SessionsError, ValueError):

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import html
 import logging
+from collections.abc import Awaitable, Callable
 from typing import Any
 from urllib.parse import parse_qs
 
@@ -29,6 +31,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from exogait.sessions import signins
 from exogait.sessions import users as user_store
+from exogait.sessions.errors import DATABASE_UNAVAILABLE, RETRY_AFTER_S, DatabaseGone
 from exogait.web.live import TICKET_HEADER, LiveView
 
 log = logging.getLogger("exogait.web")
@@ -66,6 +69,33 @@ def sign_in_page(
     if notice:
         message += f'<p role="status">{html.escape(notice)}</p>'
     return HTMLResponse(SIGN_IN_PAGE.format(error=message), status_code=status)
+
+
+DATABASE_AWAY = "The database is unavailable; try again in a moment."
+
+
+def _in_words_while_the_database_is_away(
+    route: Callable[..., Awaitable[Response]],
+) -> Callable[..., Awaitable[Response]]:
+    """``route`` answering a browser in words while the database is away: the sign-in page
+    saying so (a line of text for an asset), never the API's JSON error."""
+
+    @functools.wraps(route)
+    async def answered(*args: Any, **kwargs: Any) -> Response:
+        try:
+            return await route(*args, **kwargs)
+        except DATABASE_UNAVAILABLE as exc:
+            log.warning("live view: the database is unavailable: %s", str(exc).splitlines()[0])
+            gone = isinstance(exc, DatabaseGone)  # nothing comes back by waiting
+            text = exc.public if gone else DATABASE_AWAY
+            headers = {} if gone else {"Retry-After": str(RETRY_AFTER_S)}
+            if kwargs.get("path", "") in ("", "index.html"):  # a page, or a sign-in form
+                response: Response = sign_in_page(text, 503)
+                response.headers.update(headers)
+                return response
+            return Response(text, 503, headers=headers, media_type="text/plain")
+
+    return answered
 
 
 def _state(conn: Request | WebSocket) -> Any:
@@ -118,6 +148,7 @@ def live_router() -> APIRouter:
         return RedirectResponse("/live/", status_code=308)
 
     @router.post("/live/signin", include_in_schema=False)
+    @_in_words_while_the_database_is_away
     async def sign_in(request: Request) -> Response:
         body = await request.body()
         if len(body) > MAX_FORM_BYTES:
@@ -138,6 +169,7 @@ def live_router() -> APIRouter:
         return response
 
     @router.post("/live/signout", include_in_schema=False)
+    @_in_words_while_the_database_is_away
     async def sign_out(request: Request) -> Response:
         # Ended on the server: the cookie, wherever it was copied to, opens nothing more.
         await run_in_threadpool(signins.sign_out, _state(request).db, request.cookies.get(COOKIE))
@@ -147,6 +179,7 @@ def live_router() -> APIRouter:
         return response
 
     @router.get("/live/{path:path}", include_in_schema=False)
+    @_in_words_while_the_database_is_away
     async def page(path: str, request: Request) -> Response:
         if await signed_in(request) is None:
             if path in ("", "index.html"):
