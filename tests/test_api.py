@@ -24,7 +24,7 @@ from exogait.models.trajectory import gait_cycle
 from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
 from exogait.server.jobs import DATABASE_FAILED, RECORD_RETRY_S, JobQueue
-from exogait.server.runner import EpisodePool, LearningJob
+from exogait.server.runner import WORKER_DIED, EpisodePool, LearningJob
 from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
@@ -595,6 +595,28 @@ def test_workers_exit_when_the_server_is_killed(stack) -> None:
         15,
         "worker processes outlived the killed server",
     )
+
+
+def test_a_job_whose_worker_dies_says_so_in_words_and_the_next_one_runs(db: Database) -> None:
+    """A worker killed (as the out-of-memory killer would) fails its job with words a clinician
+    can act on, not the executor's; the pool starts fresh workers for the next job."""
+    user, _ = user_store.create_user(db, "olga", "clinician")
+    queue = JobQueue(DatabaseJobStore(db), workers=1)
+    try:
+        spec = LearnSpec(n_steps=2, n_rollouts=2, n_updates=30)
+        first = job_store.create_job(db, user, spec)
+        queue.submit(first.id, spec)
+        until(lambda: job_store.load_job(db, first.id).history, 60, "no update")
+        for process in list(queue._pool._executor._processes.values()):
+            os.kill(process.pid, signal.SIGKILL)
+        until(lambda: job_store.load_job(db, first.id).status == "failed", 60, "it ran on")
+        assert job_store.load_job(db, first.id).error == f"{WORKER_DIED}: resume the job"
+        after = LearnSpec(n_steps=1, n_rollouts=2, n_updates=1)
+        second = job_store.create_job(db, user, after)
+        queue.submit(second.id, after)
+        until(lambda: job_store.load_job(db, second.id).status == "succeeded", 120, "not run")
+    finally:
+        queue.close()
 
 
 def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) -> None:

@@ -43,6 +43,7 @@ from exogait.server.jobs import (
     resume,
     started_event,
 )
+from exogait.server.runner import WORKER_DIED
 from exogait.sessions import (
     Conflict,
     Database,
@@ -175,7 +176,7 @@ async def walk_on_runner(st: State, spec: EpisodeSpec) -> EpisodeResult:
     except TimeoutError:
         raise HTTPException(503, "the episode took too long; try fewer steps") from None
     except BrokenProcessPool:
-        raise HTTPException(503, "an episode worker stopped; try again") from None
+        raise HTTPException(503, f"{WORKER_DIED}; try again") from None
     return result
 
 

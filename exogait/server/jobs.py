@@ -22,12 +22,13 @@ import logging
 import queue
 import threading
 from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec, UpdateRecord
-from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
+from exogait.server.runner import WORKER_DIED, Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict, DatabaseGone
@@ -79,6 +80,8 @@ def _failure(exc: Exception) -> str:
         return exc.public
     if isinstance(exc, DATABASE_UNAVAILABLE):
         return DATABASE_FAILED
+    if isinstance(exc, BrokenProcessPool):
+        return f"{WORKER_DIED}: resume the job"
     return f"{type(exc).__name__}: {exc}"[: job_store.MAX_ERROR]
 
 

@@ -25,6 +25,10 @@ from typing import Any
 from exogait.models.episode import EpisodeResult, EpisodeSpec, run_episode
 from exogait.models.learning import Learner, LearnSpec, UpdateRecord
 
+WORKER_DIED = "an episode worker process died (killed, perhaps for lack of memory)"
+"""What a walk or a job the pool could not finish says (``BrokenProcessPool``'s own words
+are the executor's, which a clinician cannot act on); the pool starts fresh workers."""
+
 
 def default_workers() -> int:
     """Worker processes for a pool: the cores this process may use."""

@@ -14,6 +14,8 @@ from concurrent.futures import CancelledError
 from concurrent.futures.process import BrokenProcessPool
 from typing import Protocol
 
+from exogait.server.runner import WORKER_DIED
+
 log = logging.getLogger("exogait.web")
 
 
@@ -98,7 +100,7 @@ class TabWalk:
 def failure_text(exc: BaseException) -> str:
     """What a failed walk says to the clinician, who cannot act on the pool's own words."""
     if isinstance(exc, BrokenProcessPool):
-        return "an episode worker process died (out of memory?); try again"
+        return f"{WORKER_DIED}; try again"
     if isinstance(exc, CancelledError):
         return "the episode workers were stopped (the server is stopping)"
     return str(exc) or type(exc).__name__
