@@ -578,6 +578,18 @@ def test_serve_refuses_options_it_could_not_honour(tmp_path: Path) -> None:
             assert out.returncode == 2, (args, out.stderr)
             assert out.stderr.startswith(f"error: {message}"), (args, out.stderr)
             assert len(out.stderr.splitlines()) == 1
+    # The same options from the environment (a container's -e): the error names the variable.
+    for env, message in (
+        ({"EXOGAIT_WORKERS": "99"}, "EXOGAIT_WORKERS must be in [1, "),
+        ({"EXOGAIT_QUEUE_SIZE": "0"}, "EXOGAIT_QUEUE_SIZE must be >= 1, got 0"),
+        ({"EXOGAIT_FORWARDED_ALLOW_IPS": "proxy.local"}, "EXOGAIT_FORWARDED_ALLOW_IPS: 'proxy"),
+        ({"EXOGAIT_WORKERS": ""}, "EXOGAIT_WORKERS is set but empty"),  # never the default
+        ({"EXOGAIT_WORKERS": "two"}, "Invalid value for '--workers' (env var: 'EXOGAIT_WORK"),
+    ):
+        out = run("serve", "--port", str(port), "--db", db, env=env)
+        assert out.returncode == 2, (env, out.stderr)
+        assert out.stderr.startswith(f"error: {message}"), (env, out.stderr)
+        assert len(out.stderr.splitlines()) == 1
     assert not Path(db).exists()
 
 

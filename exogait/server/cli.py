@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -140,12 +141,13 @@ def check_kt(k: float, t: float) -> None:
     within("--t", t, DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1])
 
 
-def check_workers(workers: int | None) -> None:
-    """--workers: 1 to the cores this process may use; more would only share those cores."""
+def check_workers(workers: int | None, option: str = "--workers") -> None:
+    """--workers: 1 to the cores this process may use; more would only share those cores.
+    ``option``: how the value was given (the option, or its environment variable)."""
     if workers is not None:
         from exogait.server.runner import default_workers
 
-        within("--workers", workers, 1, default_workers(), note=" (the cores this process has)")
+        within(option, workers, 1, default_workers(), note=" (the cores this process has)")
 
 
 def parse_weights(text: str | None) -> CostWeights:
@@ -883,13 +885,25 @@ def db_upgrade(db: DbOption = None) -> None:
         typer.echo(f"schema upgraded from {before or 'none'} to {HEAD_REVISION}")
 
 
-def check_proxies(value: str) -> list[str]:
+SERVE_ENV = {"workers": "EXOGAIT_WORKERS", "queue_size": "EXOGAIT_QUEUE_SIZE",
+             "forwarded_allow_ips": "EXOGAIT_FORWARDED_ALLOW_IPS"}  # fmt: skip
+"""The ``serve`` options also read from the environment (a container's ``-e``), by parameter."""
+
+
+def given_as(ctx: typer.Context, parameter: str, option: str) -> str:
+    """``option``, or the environment variable its value came from: an error names what the
+    administrator set."""
+    source = ctx.get_parameter_source(parameter)
+    return SERVE_ENV[parameter] if getattr(source, "name", "") == "ENVIRONMENT" else option
+
+
+def check_proxies(value: str, option: str = "--forwarded-allow-ips") -> list[str]:
     """``--forwarded-allow-ips`` as uvicorn takes it: each an address, a network, or ``*``."""
     import ipaddress
 
     items = [item.strip() for item in value.split(",") if item.strip()]
     if not items:
-        fail("--forwarded-allow-ips: give at least one address (the default is 127.0.0.1)")
+        fail(f"{option}: give at least one address (the default is 127.0.0.1)")
     trusted: list[str] = []
     for item in items:
         try:
@@ -898,12 +912,13 @@ def check_proxies(value: str) -> list[str]:
             else:  # uvicorn matches a network only as written strictly: 10.0.0.5/8 is 10.0.0.0/8
                 trusted.append(str(ipaddress.ip_network(item, strict=False)))
         except ValueError:
-            fail(f"--forwarded-allow-ips: {item!r} is not an IP address or network")
+            fail(f"{option}: {item!r} is not an IP address or network")
     return trusted
 
 
 @app.command()
 def serve(
+    ctx: typer.Context,
     host: Annotated[str, typer.Option("--host", help="Address to listen on.")] = "127.0.0.1",
     port: Annotated[int, typer.Option("--port", help="Port of the REST API.")] = 8000,
     db: DbOption = None,
@@ -911,17 +926,24 @@ def serve(
         int | None,
         typer.Option(
             "--workers",
+            envvar=SERVE_ENV["workers"],
             help="Worker processes for every simulation: episodes, gait cycles, landscapes "
             "and learning jobs (default: all cores).",
         ),
     ] = None,
     queue_size: Annotated[
-        int, typer.Option("--queue-size", help="Learning jobs that may wait; more answer 429.")
+        int,
+        typer.Option(
+            "--queue-size",
+            envvar=SERVE_ENV["queue_size"],
+            help="Learning jobs that may wait; more answer 429.",
+        ),
     ] = 8,
     forwarded_allow_ips: Annotated[
         str,
         typer.Option(
             "--forwarded-allow-ips",
+            envvar=SERVE_ENV["forwarded_allow_ips"],
             help="Comma-separated addresses or networks of the reverse proxies whose "
             "X-Forwarded-Proto and -For headers are trusted ('*': any). Name the TLS proxy "
             "so that the live view's sign-in cookie is marked Secure.",
@@ -953,12 +975,17 @@ def serve(
     from exogait.sessions.db import HEAD_REVISION, schema_revision
     from exogait.sessions.lease import ServerLease
 
+    for variable in SERVE_ENV.values():  # (click takes an empty one for unset, silently)
+        if variable in os.environ and not os.environ[variable].strip():
+            fail(f"{variable} is set but empty: give a value, or unset it for the default")
     if not 0 < port < 65536:
         fail(f"--port must be in 1-65535, got {port}")
-    proxies = check_proxies(forwarded_allow_ips)
-    check_workers(workers)
+    proxies = check_proxies(
+        forwarded_allow_ips, given_as(ctx, "forwarded_allow_ips", "--forwarded-allow-ips")
+    )
+    check_workers(workers, given_as(ctx, "workers", "--workers"))
     if queue_size < 1:
-        fail(f"--queue-size must be >= 1, got {queue_size}")
+        fail(f"{given_as(ctx, 'queue_size', '--queue-size')} must be >= 1, got {queue_size}")
     if live_port is not None:
         if no_live:
             fail("--live-port: there is no live view with --no-live; give one or the other")
