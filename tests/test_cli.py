@@ -514,6 +514,14 @@ def test_only_serve_and_db_upgrade_upgrade_a_schema_and_a_newer_one_is_never_tou
         "it\n"
     )
     assert dbmod.schema_revision(path) == old  # untouched
+    for refused in (  # a server told not to upgrade (images that update themselves)
+        run("serve", "--port", str(free_port()), "--no-live", "--no-upgrade", "--db", path),
+        run("serve", "--port", str(free_port()), "--no-live", "--db", path,
+            env={"EXOGAIT_NO_UPGRADE": "1"}),
+    ):  # fmt: skip
+        assert refused.returncode == 2, refused.stderr
+        assert f"revision {old}, older than this exogait's" in refused.stderr
+        assert dbmod.schema_revision(path) == old
     status = run("db", "status", "--db", path)
     assert status.returncode == 1 and f"schema {old}, this exogait's is {head}" in status.stdout
     up = run("db", "upgrade", "--db", path)

@@ -886,7 +886,8 @@ def db_upgrade(db: DbOption = None) -> None:
 
 
 SERVE_ENV = {"workers": "EXOGAIT_WORKERS", "queue_size": "EXOGAIT_QUEUE_SIZE",
-             "forwarded_allow_ips": "EXOGAIT_FORWARDED_ALLOW_IPS"}  # fmt: skip
+             "forwarded_allow_ips": "EXOGAIT_FORWARDED_ALLOW_IPS",
+             "no_upgrade": "EXOGAIT_NO_UPGRADE"}  # fmt: skip
 """The ``serve`` options also read from the environment (a container's ``-e``), by parameter."""
 
 
@@ -960,6 +961,15 @@ def serve(
     no_live: Annotated[
         bool, typer.Option("--no-live", help="Serve the REST API without the live view.")
     ] = False,
+    no_upgrade: Annotated[
+        bool,
+        typer.Option(
+            "--no-upgrade",
+            envvar=SERVE_ENV["no_upgrade"],
+            help="Refuse a database whose schema is older, instead of upgrading it at start "
+            "(where images update themselves: upgrade by hand, after a backup).",
+        ),
+    ] = False,
 ) -> None:
     """Start the REST API, its job runner and the live view.
 
@@ -1016,7 +1026,7 @@ def serve(
     lease = on_database(db, lambda: ServerLease(db))
     try:
         before = on_database(db, lambda: schema_revision(db))
-        database = open_db(db, upgrade=True)  # the lease held: no other server uses it
+        database = open_db(db, upgrade=not no_upgrade)  # the lease held: no other server uses it
         no_users = on_database(db, lambda: not user_store.list_users(database))
     except BaseException:  # (fail() raises): a database that cannot be opened keeps no lock
         lease.release()
