@@ -924,6 +924,8 @@ def test_a_database_outage_is_a_503_with_retry_after(own_postgres) -> None:
         for _ in range(3):
             r = httpx.get(f"{server.url}{API}/patients", headers=headers)
             assert r.status_code == 503 and "holds no schema" in r.json()["detail"], r.text
+            page = httpx.get(f"{server.url}/live/", cookies=signed.cookies)  # the live view's too
+            assert page.status_code == 503 and "holds no schema" in page.text, page.text
         output = server.output()
         assert "Traceback" not in output and output.count("holds no schema") == 1, output
     finally:

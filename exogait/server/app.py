@@ -366,14 +366,20 @@ def create_app(
     for error in DATABASE_UNAVAILABLE:
         app.add_exception_handler(error, unavailable)
 
-    said: set[str] = set()  # each such message logged once, not once per request
+    said: set[str] = set()
+
+    def report_gone(exc: DatabaseGone) -> None:
+        """Log each such message once, not once per request (the live view's pages too)."""
+        if str(exc) not in said:
+            said.add(str(exc))
+            log.error("%s", exc)
+
+    app.state.report_gone = report_gone
 
     @app.exception_handler(DatabaseGone)
     async def gone(_: Request, exc: DatabaseGone) -> JSONResponse:
         # Not "try again later": nothing comes back until an administrator acts.
-        if str(exc) not in said:
-            said.add(str(exc))
-            log.error("%s", exc)
+        report_gone(exc)
         return JSONResponse({"detail": exc.public}, status_code=503)
 
     @app.exception_handler(Stopped)

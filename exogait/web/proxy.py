@@ -85,8 +85,11 @@ def _in_words_while_the_database_is_away(
         try:
             return await route(*args, **kwargs)
         except DATABASE_UNAVAILABLE as exc:
-            log.warning("live view: the database is unavailable: %s", str(exc).splitlines()[0])
             gone = isinstance(exc, DatabaseGone)  # nothing comes back by waiting
+            if gone:  # logged once, as the API logs it
+                kwargs["request"].app.state.report_gone(exc)
+            else:
+                log.warning("live view: the database is unavailable: %s", str(exc).splitlines()[0])
             text = exc.public if gone else DATABASE_AWAY
             headers = {} if gone else {"Retry-After": str(RETRY_AFTER_S)}
             if kwargs.get("path", "") in ("", "index.html"):  # a page, or a sign-in form
