@@ -12,7 +12,11 @@ WORKDIR /app
 # constraints.txt pins every runtime dependency: a rebuild installs the same mujoco and numpy,
 # so the science's stamp stays the same (interrupted jobs resume, cached landscapes are reused).
 COPY pyproject.toml README.md constraints.txt ./
-COPY exogait ./exogait
+# The layers, imported as exogait.<folder> (docs/architecture.md).
+COPY models ./models
+COPY sessions ./sessions
+COPY web ./web
+COPY server ./server
 RUN pip install --no-cache-dir -c constraints.txt .
 
 USER 10001

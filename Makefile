@@ -33,6 +33,7 @@ serve: install
 lint: install-test
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 	$(BIN)/hadolint Dockerfile
 
 # The browser tests drive Debian's chromium (never a browser download): installed here when

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import httpx
 
-from exogait.server.bench import free_port
+from exogait.server.bench.learning import free_port
 from exogait.sessions import open_database
 from exogait.sessions.users import create_user
 

@@ -23,14 +23,14 @@ from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
 from exogait.server import schemas
 from exogait.server.app import DatabaseJobStore
-from exogait.server.jobs import DATABASE_FAILED, RECORD_RETRY_S, JobQueue
-from exogait.server.runner import WORKER_DIED, EpisodePool, LearningJob
 from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
+from exogait.sessions.queue import DATABASE_FAILED, RECORD_RETRY_S, JobQueue
+from exogait.sessions.runner import WORKER_DIED, EpisodePool, LearningJob
+from exogait.sessions.stamp import science_stamp
 from exogait.sessions.tables import AUDIT_ENTITIES, JOB_STATUSES
-from exogait.stamp import science_stamp
 
 API = "/api/v1"
 SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
@@ -766,7 +766,7 @@ def test_a_cancel_while_the_runner_sets_a_job_up_ends_it_before_it_runs(
 ) -> None:
     """The user's cancel lands after the worker took the job from the queue but before it
     started: the job ends cancelled without running, and the cancel says it was taken."""
-    import exogait.server.jobs as queue_module
+    import exogait.sessions.queue as queue_module
 
     user, _ = user_store.create_user(db, "gus", "clinician")
     spec = LearnSpec(n_steps=2, n_rollouts=2, n_updates=30)
@@ -999,8 +999,8 @@ def test_a_sqlite_file_deleted_under_the_server_is_an_outage_not_a_new_database(
 def test_a_server_that_lost_its_lease_answers_503_and_is_not_ready(tmp_path) -> None:
     """Another server took the database (its lease lost): this one must not go on queueing
     jobs it can never run, nor say it is ready."""
-    from exogait.server.jobs import Stopped, launch
-    from exogait.web.bench import InProcessServer, signed_in_cookie
+    from exogait.server.bench.web import InProcessServer, signed_in_cookie
+    from exogait.sessions.queue import Stopped, launch
 
     db_url = f"sqlite:///{tmp_path / 'lost.sqlite3'}"
     token = add_user(db_url, "alice", "clinician")

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from exogait.server.bench import free_port
-from exogait.stamp import science_stamp
+from exogait.server.bench.learning import free_port
+from exogait.sessions.stamp import science_stamp
 
 EXOGAIT = str(Path(sys.executable).with_name("exogait"))
 

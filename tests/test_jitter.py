@@ -6,7 +6,7 @@ import re
 import pytest
 
 from exogait.models.episode import EpisodeSpec, run_episode
-from exogait.server.jitter import MAX_RUNS, JitterCheck, walk_check
+from exogait.models.jitter import MAX_RUNS, JitterCheck, walk_check
 
 
 def test_a_check_walks_one_jittered_episode_per_seed_and_counts_the_whole_walks() -> None:

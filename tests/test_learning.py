@@ -7,7 +7,7 @@ from functools import cache
 import pytest
 
 from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
-from exogait.server.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
+from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 
 # A small job: short episodes, few rollouts and updates, on a gentle slope.
 SMALL = LearnSpec(k0=2.0, t0=0.1, slope_deg=6.0, n_steps=2, n_rollouts=3, n_updates=3, seed=5)

@@ -9,9 +9,8 @@ from pathlib import Path
 
 import pytest
 
-import exogait
 from exogait.server import reproduce as rp
-from exogait.stamp import science_stamp
+from exogait.sessions.stamp import VERSION, science_stamp
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SECTIONS = (
@@ -96,7 +95,7 @@ def test_report_has_every_table(run) -> None:
 
 def test_report_is_stamped(run) -> None:
     text = (run["out"] / rp.REPORT_FILE).read_text()
-    assert f"**exogait version**: {exogait.__version__}" in text
+    assert f"**exogait version**: {VERSION}" in text
     assert f"**software stamp**: {science_stamp()}" in text
     assert re.search(r"\*\*git commit\*\*: ([0-9a-f]{40}|unknown)", text)
     assert f"`exogait reproduce --out {run['out']} --quick --workers 2`" in text

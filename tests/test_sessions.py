@@ -27,7 +27,6 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlalchemy.orm.exc import DetachedInstanceError
 
-import exogait
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeSpec
 from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
@@ -50,8 +49,8 @@ from exogait.sessions import (
 )
 from exogait.sessions import db as dbmod
 from exogait.sessions.lease import PG_SERVER_KEEPALIVES, ServerLease
+from exogait.sessions.stamp import VERSION, science_stamp
 from exogait.sessions.tables import Base, Job, SignIn
-from exogait.stamp import science_stamp
 
 TABLES = {"users", "patients", "profiles", "jobs", "episodes", "landscapes", "audit_log", "signins"}
 GAIT = {"n_steps": 6, "cost_form": "normalised"}
@@ -907,7 +906,7 @@ def test_results_carry_the_stamp_and_a_job_resumes_only_under_its_own(db: Databa
     )
     episode = episodes.create_episode(db, alice, EpisodeSpec(), {"m": 0})
     assert job.stamp == profile.stamp == episode.stamp == science_stamp()
-    assert science_stamp().startswith(f"exogait {exogait.__version__}, science ")
+    assert science_stamp().startswith(f"exogait {VERSION}, science ")
     jobs.set_status(db, job.id, "running")
     records = [update_record(0)]
     jobs.append_update(db, job.id, records[0].to_dict(), checkpoint_after(records))

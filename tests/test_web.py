@@ -25,12 +25,7 @@ from serving import Server, add_user, free_port
 
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
-from exogait.server.runner import Cancelled, EpisodePool, LearningJob
-from exogait.sessions import Database, audit
-from exogait.sessions import jobs as job_store
-from exogait.sessions import profiles as profile_store
-from exogait.sessions import users as user_store
-from exogait.web.bench import (
+from exogait.server.bench.web import (
     CHROMIUM,
     CHROMIUM_ARGS,
     camera_message,
@@ -38,6 +33,11 @@ from exogait.web.bench import (
     sign_in,
     slider_thumb,
 )
+from exogait.sessions import Database, audit
+from exogait.sessions import jobs as job_store
+from exogait.sessions import profiles as profile_store
+from exogait.sessions import users as user_store
+from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob
 from exogait.web.proxy import COOKIE
 from exogait.web.session import SEND_BACK_QUIET_S
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Browser, sync_playwright
 
-from exogait.web.bench import (
+from exogait.server.bench.web import (
     CHROMIUM,
     CHROMIUM_ARGS,
     LOWEST_PRIORITY,
@@ -148,7 +148,7 @@ def test_no_idle_group_outside_a_cgroup_hierarchy(
     plain.mkdir()
     lookalike.mkdir()
     (lookalike / "cgroup.procs").write_text("")  # but no cpu.idle made by a kernel
-    monkeypatch.setattr("exogait.web.bench.CPU_CGROUP_ROOTS", (str(plain), str(lookalike)))
+    monkeypatch.setattr("exogait.server.bench.web.CPU_CGROUP_ROOTS", (str(plain), str(lookalike)))
     with idle_cpu_group() as group:
         assert group is None
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["cgroup.procs", "lookalike", "plain"]

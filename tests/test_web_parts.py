@@ -15,9 +15,10 @@ import pytest
 from serving import until
 
 from exogait.models.episode import EpisodeSpec, run_episode
-from exogait.server.jitter import JitterCheck, walk_check
-from exogait.server.jobs import JobQueue
-from exogait.server.landscape import LandscapeCache, LandscapeSpec
+from exogait.models.jitter import JitterCheck, walk_check
+from exogait.models.landscape import LandscapeSpec
+from exogait.sessions.landscape_cache import LandscapeCache
+from exogait.sessions.queue import JobQueue
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
@@ -160,7 +161,7 @@ class _NoStore:
 def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
     jobs = JobQueue(_NoStore(), workers=1)
     try:
-        cache = LandscapeCache(jobs)
+        cache = LandscapeCache(jobs.walk)
         spec = LandscapeSpec(
             EpisodeSpec(k=9.0, t=9.0, slope_deg=6.0, n_steps=1, fixed_step_m=0.2),
             ks=(1.0, 2.0),
@@ -213,20 +214,20 @@ def test_a_landscape_is_kept_in_the_database_for_the_same_science(
 ) -> None:
     """After a restart (a new cache on the same database) a landscape is read, not walked;
     under another version of the science it is walked afresh."""
-    import exogait.server.landscape as landscape_module
+    import exogait.sessions.landscape_cache as landscape_module
 
     spec = LandscapeSpec(EpisodeSpec(slope_deg=6.0, n_steps=1), ks=(1.0, 2.0), ts=(-0.3, 0.1))
     jobs = _CountingQueue(_NoStore(), workers=1)
     try:
-        first = LandscapeCache(jobs, db).get(spec)
+        first = LandscapeCache(jobs.walk, db).get(spec)
         assert jobs.walked == 4
-        again = LandscapeCache(jobs, db).get(spec)  # the server restarted
+        again = LandscapeCache(jobs.walk, db).get(spec)  # the server restarted
         assert jobs.walked == 4
         assert np.array_equal(again.cost, first.cost) and np.array_equal(again.m, first.m)
         assert again.m.dtype.kind == "i" and again.spec == spec
         stamp = landscape_module.science_stamp()
         monkeypatch.setattr(landscape_module, "science_stamp", lambda: stamp + " (changed)")
-        LandscapeCache(jobs, db).get(spec)
+        LandscapeCache(jobs.walk, db).get(spec)
         assert jobs.walked == 8
     finally:
         jobs.close()
@@ -236,9 +237,9 @@ def test_proxy_answers_503_when_the_live_view_is_unreachable(tmp_path) -> None:
     """A signed-in page request while viser's server is down is a clear 503, not a 500."""
     import httpx
 
+    from exogait.server.bench.web import InProcessServer, signed_in_cookie
     from exogait.sessions import open_database
     from exogait.sessions import users as user_store
-    from exogait.web.bench import InProcessServer, signed_in_cookie
 
     db_url = f"sqlite:///{tmp_path / 'db.sqlite3'}"
     db = open_database(db_url)

@@ -5,8 +5,8 @@ migrations shipped in ``migrations/`` and applied by :func:`open_database`. Ever
 commits before it returns. Functions return detached snapshots of rows (``tables.py``);
 change rows only through the functions of ``users``, ``patients``, ``profiles``, ``jobs``,
 ``episodes``. Every stored result carries the stamp of the software that made it
-(``exogait.stamp``); walked cost landscapes are kept by ``landscapes``. This package imports
-``exogait.models`` and ``exogait.stamp`` only, never ``server`` or ``web``.
+(``stamp``); walked cost landscapes are kept by ``landscapes``. This package imports
+``exogait.models`` only, never ``web`` or ``server`` (``make lint`` checks it).
 """
 
 from exogait.sessions.db import (

@@ -159,9 +159,9 @@ class ProfileCreate(Strict):
 Stamp = Annotated[
     str | None,
     Field(
-        description="the software that made it (``exogait.stamp``): exogait's release, a hash "
-        "of its science's source, mujoco and numpy; a profile saved from a job has the job's; "
-        "null if made before stamps"
+        description="the software that made it (``exogait.sessions.stamp``): exogait's "
+        "release, a hash of its science's source, mujoco and numpy; a profile saved from a job "
+        "has the job's; null if made before stamps"
     ),
 ]
 

@@ -30,7 +30,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from sqlalchemy.types import TypeDecorator
 
-from exogait.stamp import STAMP_LENGTH
+from exogait.sessions.stamp import STAMP_LENGTH
 
 if TYPE_CHECKING:
     from exogait.models.learning import LearnSpec

@@ -1,7 +1,8 @@
-"""Cost landscapes already walked, kept across restarts (``server.landscape`` walks them).
+"""Cost landscapes already walked, kept across restarts (``models.landscape`` walks them,
+``landscape_cache`` keeps them in memory too).
 
 A landscape is found by its key, a hash of its spec and of the stamp of the software that
-walked it (``exogait.stamp``): a new version of the science never finds an old landscape. A
+walked it (``exogait.sessions.stamp``): a new version of the science never finds an old landscape. A
 landscape holds no patient record (its spec has a body's mass and height, not who it is), so
 any signed-in user may find it, as any may walk it.
 """
@@ -18,8 +19,8 @@ from sqlalchemy.exc import IntegrityError
 from exogait.sessions import validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Invalid
+from exogait.sessions.stamp import science_stamp
 from exogait.sessions.tables import Landscape, utcnow
-from exogait.stamp import science_stamp
 
 
 def find_landscape(db: Database, key: str) -> Landscape | None:

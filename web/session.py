@@ -26,6 +26,14 @@ from exogait.models.checks import in_range
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
+from exogait.models.jitter import (
+    DEFAULT_JITTER_M,
+    DEFAULT_RUNS,
+    JitterCheck,
+    JitterOutcome,
+    walk_check,
+)
+from exogait.models.landscape import LandscapeSpec
 from exogait.models.learning import LearnSpec
 from exogait.models.limits import (
     MAX_EPISODE_STEPS,
@@ -42,22 +50,14 @@ from exogait.models.pi2 import (
     DEFAULT_KT_SIGMA,
     DEFAULT_LAMBDA,
 )
-from exogait.server import exports
-from exogait.server.jitter import (
-    DEFAULT_JITTER_M,
-    DEFAULT_RUNS,
-    JitterCheck,
-    JitterOutcome,
-    walk_check,
-)
-from exogait.server.jobs import JobQueue, QueueFull, Stopped, launch, resume
-from exogait.server.landscape import LandscapeCache, LandscapeSpec
-from exogait.sessions import Database, SessionsError, signins
+from exogait.sessions import Database, SessionsError, exports, signins
 from exogait.sessions import jobs as job_store
 from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
-from exogait.stamp import made_by, science_stamp
+from exogait.sessions.landscape_cache import LandscapeCache
+from exogait.sessions.queue import JobQueue, QueueFull, Stopped, launch, resume
+from exogait.sessions.stamp import made_by, science_stamp
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track

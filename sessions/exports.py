@@ -14,7 +14,7 @@ from typing import Any
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.patient import Patient as Body
 from exogait.models.trajectory import JOINTS, GaitCycle, cycle_spec, gait_cycle_of
-from exogait.stamp import science_stamp
+from exogait.sessions.stamp import science_stamp
 
 CSV_HEADER = ("t_s", *(f"{j}_rad" for j in JOINTS))
 

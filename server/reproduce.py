@@ -37,15 +37,15 @@ from pathlib import Path
 
 import numpy as np
 
-import exogait
+import exogait.models as models_package
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.gait import Z_COM_UNIT_PER_M
+from exogait.models.landscape import K_RANGE, T_RANGE_M, cell_edges, grid_axis
 from exogait.models.learning import Learner, LearnSpec
 from exogait.models.patient import Patient
-from exogait.server.landscape import K_RANGE, T_RANGE_M, cell_edges, grid_axis
 from exogait.server.outputs import check_file
-from exogait.server.runner import EpisodePool, LearningJob, UpdateEvent
-from exogait.stamp import science_stamp
+from exogait.sessions.runner import EpisodePool, LearningJob, UpdateEvent
+from exogait.sessions.stamp import VERSION, science_stamp
 
 # --- the experiments -------------------------------------------------------------------------
 
@@ -338,11 +338,16 @@ def _learn_all(
             raise
 
 
+SOURCE_ROOT = Path(models_package.__file__).resolve().parents[1]
+"""The checkout (or site-packages) holding the layer folders."""
+SOURCE_FOLDERS = ("models", "sessions", "web", "server")
+
+
 def _git(*args: str) -> str | None:
     try:
         out = subprocess.run(
             ["git", *args],
-            cwd=Path(__file__).resolve().parents[2],
+            cwd=SOURCE_ROOT,
             capture_output=True,
             text=True,
             timeout=10,
@@ -358,8 +363,8 @@ def _commit() -> str:
     if not commit:
         return "unknown (not a git checkout)"
     # The package's own files, untracked ones included: they are the code that ran.
-    dirty = _git("status", "--porcelain", "--", "exogait")
-    return commit + (" (with uncommitted changes in exogait/)" if dirty else "")
+    dirty = _git("status", "--porcelain", "--", *SOURCE_FOLDERS)
+    return commit + (f" (with uncommitted changes in {', '.join(SOURCE_FOLDERS)})" if dirty else "")
 
 
 def default_command(out_dir: Path, quick: bool, workers: int | None) -> str:
@@ -555,7 +560,7 @@ def _run(
     found = verdicts(tables)
     elapsed = time.perf_counter() - started
     stamp = {
-        "exogait version": exogait.__version__,
+        "exogait version": VERSION,
         "software stamp": science_stamp(),
         "git commit": commit,
         "command": f"`{command}`",

@@ -14,7 +14,7 @@ The first ``running`` sets ``started_at`` (a resumed job keeps it); a final stat
 (succeeded, failed, cancelled, interrupted) sets ``finished_at``; ``queued`` clears
 ``finished_at``, ``error`` and ``result``.
 ``succeeded`` needs a ``result``, ``failed`` an ``error``. A job resumes only under the
-``stamp`` it was made with (``exogait.stamp``), unless it has no update yet. A job of a
+``stamp`` it was made with (``exogait.sessions.stamp``), unless it has no update yet. A job of a
 deleted patient neither resumes nor starts running (``NotFound``, as for a new job of it).
 
 ``append_update`` adds one update record to ``history`` and replaces ``checkpoint`` in one
@@ -40,8 +40,8 @@ from exogait.models.learning import LearnSpec
 from exogait.sessions import patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
+from exogait.sessions.stamp import made_by, science_stamp
 from exogait.sessions.tables import JOB_KINDS, JOB_STATUSES, Job, Patient, User, utcnow
-from exogait.stamp import made_by, science_stamp
 
 TRANSITIONS: dict[str, tuple[str, ...]] = {
     "queued": ("running", "cancelled", "failed", "interrupted"),

@@ -16,8 +16,8 @@ from exogait.models.episode import EpisodeSpec
 from exogait.sessions import patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Invalid
+from exogait.sessions.stamp import science_stamp
 from exogait.sessions.tables import Episode, User, utcnow
-from exogait.stamp import science_stamp
 
 
 def create_episode(

@@ -20,7 +20,7 @@ from exogait.models.episode import (
 )
 from exogait.models.heha import HEHA
 from exogait.models.learning import LearnSpec
-from exogait.server.runner import EpisodePool, LearningJob
+from exogait.sessions.runner import EpisodePool, LearningJob
 
 
 def free_port() -> int:

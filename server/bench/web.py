@@ -32,7 +32,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from exogait.server.bench import free_port
+from exogait.server.bench.learning import free_port
 
 CHROMIUM = "/usr/bin/chromium"
 """Debian's chromium (a browser download does not work here); the browser tests use it too."""

@@ -14,7 +14,7 @@ from concurrent.futures import CancelledError
 from concurrent.futures.process import BrokenProcessPool
 from typing import Protocol
 
-from exogait.server.runner import WORKER_DIED
+from exogait.sessions.runner import WORKER_DIED
 
 log = logging.getLogger("exogait.web")
 

@@ -28,11 +28,11 @@ from typing import Any, Literal, Protocol
 
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec, UpdateRecord
-from exogait.server.runner import WORKER_DIED, Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions import Database
 from exogait.sessions import jobs as job_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict, DatabaseGone
 from exogait.sessions.jobs import SERVER_STOPPED
+from exogait.sessions.runner import WORKER_DIED, Cancelled, EpisodePool, LearningJob, UpdateEvent
 from exogait.sessions.tables import Job, User
 
 log = logging.getLogger("exogait.jobs")

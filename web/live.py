@@ -20,10 +20,10 @@ import warnings
 
 import viser
 
-from exogait.server.jobs import JobQueue
-from exogait.server.landscape import LandscapeCache
 from exogait.sessions import Database, signins
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
+from exogait.sessions.landscape_cache import LandscapeCache
+from exogait.sessions.queue import JobQueue
 from exogait.web.session import LiveContext, LiveSession
 
 log = logging.getLogger("exogait.web")
@@ -40,7 +40,7 @@ class LiveView:
     """The viser server, the tickets of proxied connections and the session of each tab."""
 
     def __init__(self, db: Database, jobs: JobQueue, port: int = 0) -> None:
-        self.ctx = LiveContext(db=db, jobs=jobs, landscapes=LandscapeCache(jobs, db))
+        self.ctx = LiveContext(db=db, jobs=jobs, landscapes=LandscapeCache(jobs.walk, db))
         # A tab that closes mid-frame: viser warns of every update still in flight for it.
         warnings.filterwarnings("ignore", message="Queued a .* on a closed connection")
         self._tickets: dict[str, tuple[signins.Signed, float]] = {}

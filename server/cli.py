@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING, Annotated, TypeVar
 
 import typer
 
-from exogait import __version__
 from exogait.models import gait
 from exogait.models.cost import CostWeights
+from exogait.models.jitter import MAX_RUNS, JitterCheck
 from exogait.models.limits import (
     MAX_CRUTCH_JITTER_M,
     MAX_EPISODE_STEPS,
@@ -35,9 +35,8 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG, Patient, Terrain
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
-from exogait.server.jitter import MAX_RUNS, JitterCheck
 from exogait.server.outputs import replacing
-from exogait.stamp import science_stamp
+from exogait.sessions.stamp import VERSION, science_stamp
 
 if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
     from exogait.models.episode import EpisodeResult
@@ -145,7 +144,7 @@ def check_workers(workers: int | None, option: str = "--workers") -> None:
     """--workers: 1 to the cores this process may use; more would only share those cores.
     ``option``: how the value was given (the option, or its environment variable)."""
     if workers is not None:
-        from exogait.server.runner import default_workers
+        from exogait.sessions.runner import default_workers
 
         within(option, workers, 1, default_workers(), note=" (the cores this process has)")
 
@@ -189,7 +188,7 @@ def json_text(value: object) -> str:
 
 def version_callback(value: bool) -> None:
     if value:
-        typer.echo(f"exogait {__version__}")
+        typer.echo(f"exogait {VERSION}")
         raise typer.Exit()
 
 
@@ -436,8 +435,8 @@ def walk_runs(check: JitterCheck, workers: int | None, as_json: bool) -> None:
     walked all N steps."""
     import sys
 
-    from exogait.server.jitter import walk_check
-    from exogait.server.runner import EpisodePool, default_workers
+    from exogait.models.jitter import walk_check
+    from exogait.sessions.runner import EpisodePool, default_workers
 
     spec, runs = check.base, check.runs
     if workers is None:  # no more workers than runs
@@ -562,7 +561,7 @@ def learn(
     import sys
 
     from exogait.models.learning import LearnSpec
-    from exogait.server.runner import EpisodePool, LearningJob
+    from exogait.sessions.runner import EpisodePool, LearningJob
 
     within("--steps", steps, 1, MAX_EPISODE_STEPS)
     within("--rollouts", rollouts, *ROLLOUTS_RANGE)
@@ -1035,7 +1034,7 @@ def serve(
     database.close()
     shown = f"[{host}]" if ":" in host else host
     shown_url = make_url(url).render_as_string(hide_password=True)
-    typer.echo(f"exogait {__version__}: database {shown_url}")
+    typer.echo(f"exogait {VERSION}: database {shown_url}")
     if before is None:  # said, for a database that should have held something (a wrong URL)
         typer.echo("database was empty: a new one, no users or patients yet")
     elif before != HEAD_REVISION:
@@ -1099,7 +1098,7 @@ def bench_episode(
     Simulated s per wall s, and the runner's steps/s against raw mj_step.
     """
     from exogait.models.episode import EpisodeSpec
-    from exogait.server.bench import bench_episode as run_bench
+    from exogait.server.bench.learning import bench_episode as run_bench
 
     if repeats < 1:
         fail("--repeats must be >= 1")
@@ -1147,8 +1146,8 @@ def bench_learn(
     20 updates x (5 + 1) episodes of N = 6 steps.
     """
     from exogait.models.learning import LearnSpec
-    from exogait.server.bench import bench_learn as run_bench
-    from exogait.server.runner import default_workers
+    from exogait.server.bench.learning import bench_learn as run_bench
+    from exogait.sessions.runner import default_workers
 
     check_workers(workers)
     n = default_workers() if workers is None else workers
@@ -1171,7 +1170,7 @@ def bench_web(
     From a slider change to the first frame of the new motion, and pose updates/s to 1 and
     N browsers.
     """
-    from exogait.web.bench import bench_web as run_bench
+    from exogait.server.bench.web import bench_web as run_bench
 
     if not 0 < seconds <= 600:
         fail("--seconds must be in (0, 600]")
@@ -1192,7 +1191,7 @@ def bench_api(
     clients: Annotated[int, typer.Option("--clients", help="Concurrent episode clients.")] = 4,
 ) -> None:
     """API latency while a job runs, and episodes per second over HTTP."""
-    from exogait.server.bench import bench_api as run_bench
+    from exogait.server.bench.learning import bench_api as run_bench
 
     if not 0 < seconds <= 600:
         fail("--seconds must be in (0, 600]")

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from exogait.server.landscape import Landscape, LandscapeSpec, cell_edges
+from exogait.models.landscape import Landscape, LandscapeSpec, cell_edges
 
 
 def steps_on_slope(spec: LandscapeSpec) -> str:

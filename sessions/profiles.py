@@ -24,8 +24,8 @@ from exogait.models.patient import Terrain
 from exogait.sessions import audit, jobs, patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
+from exogait.sessions.stamp import science_stamp
 from exogait.sessions.tables import Job, Profile, User, utcnow
-from exogait.stamp import science_stamp
 
 Weights = CostWeights | Sequence[float] | Mapping[str, float]
 
@@ -125,7 +125,7 @@ def create_version(
 
     ``gait`` holds the gait settings (a JSON object, e.g. ``{"n_steps": 6}``); ``job_id`` the
     job that learned the parameters (visible to the actor, of this patient or of none). The
-    version's ``stamp`` is its job's, or else this software's (``exogait.stamp``).
+    version's ``stamp`` is its job's, or else this software's (``exogait.sessions.stamp``).
     """
     validate.actor(actor)
     values = {

@@ -28,22 +28,10 @@ from fastapi.responses import JSONResponse, Response, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
-from exogait import __version__
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient as Body
-from exogait.server import exports, schemas
-from exogait.server.jobs import (
-    JobQueue,
-    QueueFull,
-    Stopped,
-    launch,
-    replayed_event,
-    resume,
-    started_event,
-)
-from exogait.server.runner import WORKER_DIED
 from exogait.sessions import (
     Conflict,
     Database,
@@ -51,7 +39,9 @@ from exogait.sessions import (
     Invalid,
     NotFound,
     audit,
+    exports,
     open_database,
+    schemas,
     validate,
 )
 from exogait.sessions import episodes as episode_store
@@ -61,6 +51,17 @@ from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE, RETRY_AFTER_S, DatabaseGone
 from exogait.sessions.lease import ServerLease
+from exogait.sessions.queue import (
+    JobQueue,
+    QueueFull,
+    Stopped,
+    launch,
+    replayed_event,
+    resume,
+    started_event,
+)
+from exogait.sessions.runner import WORKER_DIED
+from exogait.sessions.stamp import VERSION
 from exogait.sessions.tables import User
 from exogait.web.proxy import close_upstream, live_router
 
@@ -339,7 +340,7 @@ def create_app(
 
     app = FastAPI(
         title="exogait",
-        version=__version__,
+        version=VERSION,
         description="Adaptive uphill gait for a crutch-assisted lower-limb exoskeleton.",
         lifespan=lifespan,
     )
@@ -454,7 +455,7 @@ def create_app(
     @app.get("/health")
     async def health() -> dict[str, str]:
         """Liveness: the process answers (``/ready`` says whether it can serve)."""
-        return {"status": "ok", "version": __version__}
+        return {"status": "ok", "version": VERSION}
 
     @app.get(
         "/ready",
@@ -465,7 +466,7 @@ def create_app(
         answers and this server still serves it (503 with the reason if not)."""
         still_serving(st)
         await run_in_threadpool(st.db.ping)  # unreachable: the 503 of every route
-        return {"status": "ready", "version": __version__}
+        return {"status": "ready", "version": VERSION}
 
     # Every route below needs a token and may answer these errors (documented in OpenAPI).
     errors: dict[int | str, dict[str, Any]] = {

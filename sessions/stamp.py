@@ -2,7 +2,7 @@
 
 Clinicians (and the brief, after OpenCap) expect to know what produced a result. A stamp reads
 ``exogait 0.1.0, science 1a2b3c4d5e6f, mujoco 4.0.1, numpy 2.3.4``: the release, a hash of the
-science's source (every module of ``exogait/models``: the model, the controller, the cost,
+science's source (every module of ``models/``: the model, the controller, the cost,
 PI^2) and the versions of the libraries whose arithmetic the results depend on. Results with
 the same stamp came from the same physics and controller; a change to ``models/`` changes the
 stamp even when the release number stays. A job only resumes under its own stamp, and stored
@@ -16,7 +16,8 @@ import importlib.metadata
 import importlib.resources
 from functools import cache
 
-import exogait
+VERSION = importlib.metadata.version("exogait")
+"""The release of exogait installed (pyproject.toml's ``version``)."""
 
 STAMP_LENGTH = 128
 """Room for a stamp in the database (characters)."""
@@ -33,7 +34,7 @@ def science_stamp() -> str:
     libraries = ", ".join(
         f"{name} {importlib.metadata.version(name)}" for name in ("mujoco", "numpy")
     )
-    stamp = f"exogait {exogait.__version__}, science {digest.hexdigest()[:12]}, {libraries}"
+    stamp = f"exogait {VERSION}, science {digest.hexdigest()[:12]}, {libraries}"
     return stamp[:STAMP_LENGTH]
 
 
