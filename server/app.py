@@ -28,10 +28,10 @@ from fastapi.responses import JSONResponse, Response, StreamingResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.concurrency import run_in_threadpool
 
-from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient as Body
+from exogait.server import schemas
 from exogait.sessions import (
     Conflict,
     Database,
@@ -41,7 +41,6 @@ from exogait.sessions import (
     audit,
     exports,
     open_database,
-    schemas,
     validate,
 )
 from exogait.sessions import episodes as episode_store
@@ -60,6 +59,7 @@ from exogait.sessions.queue import (
     resume,
     started_event,
 )
+from exogait.sessions.requests import cost_weights, episode_spec, learn_spec
 from exogait.sessions.runner import WORKER_DIED
 from exogait.sessions.stamp import VERSION
 from exogait.sessions.tables import User
@@ -602,7 +602,7 @@ def create_app(
                 k=body.k,
                 t=body.t,
                 slope_deg=body.slope_deg,
-                weights=CostWeights(**body.weights.model_dump()),
+                weights=cost_weights(body.weights),
                 gait=body.gait.model_dump(),
                 activate=body.activate,
             )
@@ -695,17 +695,7 @@ def create_app(
         patient = Body()
         if body.patient_id is not None:
             patient = (await run_in_threadpool(require_patient, st, user, body.patient_id)).body()
-        spec = EpisodeSpec(
-            k=body.k,
-            t=body.t,
-            slope_deg=body.slope_deg,
-            n_steps=body.n_steps,
-            fixed_step_m=body.fixed_step_m,
-            patient=patient,
-            weights=CostWeights(**body.weights.model_dump()),
-            cost_form=body.cost_form,
-            record=False,
-        )
+        spec = episode_spec(body, patient)
         result = await walk_on_runner(st, spec)
         metrics = result.metrics()
         row = await run_in_threadpool(
@@ -798,19 +788,7 @@ def create_app(
         ``/jobs/{id}/events``, save its learned gait with ``/jobs/{id}/profile``."""
         patient = await run_in_threadpool(require_patient, st, user, body.patient_id)
         try:
-            spec = LearnSpec(
-                k0=body.k0,
-                t0=body.t0,
-                slope_deg=body.slope_deg,
-                n_steps=body.n_steps,
-                n_rollouts=body.n_rollouts,
-                n_updates=body.n_updates,
-                sigma=(body.sigma[0], body.sigma[1]),
-                lam=body.lam,
-                weights=CostWeights(**body.weights.model_dump()),
-                patient=patient.body(),
-                seed=body.seed,
-            )
+            spec = learn_spec(body, patient.body())
         except ValueError as exc:
             raise Invalid(str(exc)) from None
         try:

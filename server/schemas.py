@@ -10,43 +10,27 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, computed_field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, computed_field
 
-from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
-from exogait.models.limits import (
-    MAX_EPISODE_STEPS,
-    MAX_FIXED_STEP_M,
-    MAX_LAMBDA,
-    MAX_SEED,
-    MAX_SIGMA,
-    MAX_UPDATES,
-    MAX_VIEWED_STEPS,
-    MAX_WEIGHT,
-    ROLLOUTS_RANGE,
-)
+from exogait.models.limits import MAX_EPISODE_STEPS, MAX_FIXED_STEP_M, MAX_VIEWED_STEPS
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
-from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.sessions.audit import ACTIONS as AUDIT_ACTIONS
 from exogait.sessions.jobs import best_update
+from exogait.sessions.requests import (
+    DEFAULT_WEIGHTS,
+    EpisodeParams,
+    K,
+    LearnParams,
+    Slope,
+    Strict,
+    T,
+    Weights,
+)
 
 MAX_ID = 2**31 - 1
 """The largest database id (PostgreSQL's integer; SQLite's is larger): a larger one is a 422."""
 DatabaseId = Annotated[int, Field(ge=1, le=MAX_ID, description="a database id")]
 
-
-class Strict(BaseModel):
-    # strict: a JSON number is not a string and a boolean is not a count ("n_steps": true
-    # would otherwise walk 1 step); JSON integers are still accepted where a float is asked.
-    model_config = ConfigDict(
-        extra="forbid", allow_inf_nan=False, str_strip_whitespace=True, strict=True
-    )
-
-
-K = Annotated[float, Field(ge=DEFAULT_KT_LOW[0], le=DEFAULT_KT_HIGH[0], description="k of eq. (1)")]
-T = Annotated[
-    float, Field(ge=DEFAULT_KT_LOW[1], le=DEFAULT_KT_HIGH[1], description="t of eq. (1), m")
-]
-Slope = Annotated[float, Field(ge=0.0, le=MAX_SLOPE_DEG, description="uphill slope, degrees")]
 Mass = Annotated[float, Field(ge=MASS_RANGE_KG[0], le=MASS_RANGE_KG[1], description="kg")]
 Height = Annotated[float, Field(ge=HEIGHT_RANGE_M[0], le=HEIGHT_RANGE_M[1], description="m")]
 Segment = Annotated[float, Field(ge=0.2, le=0.7, description="measured segment length, m")]
@@ -60,27 +44,6 @@ ProfileSteps = Annotated[
     ),
 ]
 
-
-Weight = Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)]
-
-
-class Weights(Strict):
-    """Weights of eq. (7): falls, crutch load, trunk pitch variance; all three or none (the
-    default, a third each): one given alone would leave the other two silently a third."""
-
-    w1: Weight
-    w2: Weight
-    w3: Weight
-
-    @model_validator(mode="after")
-    def _not_all_zero(self) -> Weights:
-        if self.w1 + self.w2 + self.w3 <= 0:
-            raise ValueError("weights w1, w2, w3 must not all be zero")
-        return self
-
-
-DEFAULT_WEIGHTS = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
-"""The weights of a request that gives none: a third each."""
 
 Code = Annotated[
     str,
@@ -182,35 +145,15 @@ class ProfileOut(BaseModel):
     is_active: bool
 
 
-class EpisodeRequest(Strict):
+class EpisodeRequest(EpisodeParams):
     patient_id: Annotated[
         DatabaseId | None, Field(description="omit for a 75 kg / 1.75 m adult")
     ] = None
-    k: K = DOCUMENTED_GAIT[0]
-    t: T = DOCUMENTED_GAIT[1]
-    slope_deg: Slope = 12.0
     n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
-    fixed_step_m: Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)] | None = None
-    weights: Weights = DEFAULT_WEIGHTS
-    cost_form: Literal["normalised", "paper"] = "normalised"
 
 
-class JobCreate(Strict):
+class JobCreate(LearnParams):
     patient_id: DatabaseId
-    k0: K
-    t0: T
-    slope_deg: Slope = 12.0
-    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
-    n_rollouts: Annotated[int, Field(ge=ROLLOUTS_RANGE[0], le=ROLLOUTS_RANGE[1])] = 5
-    n_updates: Annotated[int, Field(ge=1, le=MAX_UPDATES)] = 20
-    # A list of two, not a tuple: strict validation takes no JSON array for a tuple.
-    sigma: Annotated[
-        list[Annotated[float, Field(ge=0.0, le=MAX_SIGMA)]],
-        Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
-    ] = [0.25, 0.09]
-    lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
-    weights: Weights = DEFAULT_WEIGHTS
-    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
 
 
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]

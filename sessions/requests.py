@@ -1,0 +1,145 @@
+"""One path from a request to a spec: what a clinician asks to walk or to learn, in pydantic.
+
+The REST API's bodies (``server.schemas``) extend these models; the CLI and the live view fill
+them from their options and controls. Each turns into the science's spec through one function
+here: ``episode_spec`` (an ``EpisodeSpec``), ``learn_spec`` (a ``LearnSpec``), ``cost_weights``
+(the ``CostWeights`` of eq. (7)). Bounds follow the science layer: slopes 0-20 degrees, [k, t]
+within the clinician limits of ``pi2.py``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from exogait.models.cost import CostWeights
+from exogait.models.episode import EpisodeSpec
+from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
+from exogait.models.learning import LearnSpec
+from exogait.models.limits import (
+    MAX_EPISODE_STEPS,
+    MAX_FIXED_STEP_M,
+    MAX_LAMBDA,
+    MAX_SEED,
+    MAX_SIGMA,
+    MAX_UPDATES,
+    MAX_VIEWED_STEPS,
+    MAX_WEIGHT,
+    ROLLOUTS_RANGE,
+)
+from exogait.models.patient import Patient
+from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+
+
+class Strict(BaseModel):
+    # strict: a JSON number is not a string and a boolean is not a count ("n_steps": true
+    # would otherwise walk 1 step); JSON integers are still accepted where a float is asked.
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False, str_strip_whitespace=True, strict=True
+    )
+
+
+K = Annotated[float, Field(ge=DEFAULT_KT_LOW[0], le=DEFAULT_KT_HIGH[0], description="k of eq. (1)")]
+T = Annotated[
+    float, Field(ge=DEFAULT_KT_LOW[1], le=DEFAULT_KT_HIGH[1], description="t of eq. (1), m")
+]
+Slope = Annotated[float, Field(ge=0.0, le=MAX_SLOPE_DEG, description="uphill slope, degrees")]
+FixedStep = Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)]
+Weight = Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)]
+
+
+class Weights(Strict):
+    """Weights of eq. (7): falls, crutch load, trunk pitch variance; all three or none (the
+    default, a third each): one given alone would leave the other two silently a third."""
+
+    w1: Weight
+    w2: Weight
+    w3: Weight
+
+    @model_validator(mode="after")
+    def _not_all_zero(self) -> Weights:
+        if self.w1 + self.w2 + self.w3 <= 0:
+            raise ValueError("weights w1, w2, w3 must not all be zero")
+        return self
+
+
+DEFAULT_WEIGHTS = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
+"""The weights of a request that gives none: a third each."""
+
+
+class EpisodeParams(Strict):
+    """One episode's gait and terrain: [k, t] of eq. (1) or a fixed step, the slope, N."""
+
+    k: K = DOCUMENTED_GAIT[0]
+    t: T = DOCUMENTED_GAIT[1]
+    slope_deg: Slope = 12.0
+    n_steps: Annotated[int, Field(ge=1, le=MAX_VIEWED_STEPS)] = 6
+    fixed_step_m: FixedStep | None = None
+    weights: Weights = DEFAULT_WEIGHTS
+    cost_form: Literal["normalised", "paper"] = "normalised"
+
+
+class LearnParams(Strict):
+    """A PI^2 job: the start [k0, t0], the episode every rollout walks and PI^2's settings."""
+
+    k0: K
+    t0: T
+    slope_deg: Slope = 12.0
+    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
+    n_rollouts: Annotated[int, Field(ge=ROLLOUTS_RANGE[0], le=ROLLOUTS_RANGE[1])] = 5
+    n_updates: Annotated[int, Field(ge=1, le=MAX_UPDATES)] = 20
+    # A list of two, not a tuple: strict validation takes no JSON array for a tuple.
+    sigma: Annotated[
+        list[Annotated[float, Field(ge=0.0, le=MAX_SIGMA)]],
+        Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
+    ] = [0.25, 0.09]
+    lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
+    weights: Weights = DEFAULT_WEIGHTS
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
+
+
+def cost_weights(weights: Weights) -> CostWeights:
+    """The weights of eq. (7) a request asks for."""
+    return CostWeights(weights.w1, weights.w2, weights.w3)
+
+
+def episode_spec(
+    params: EpisodeParams,
+    patient: Patient,
+    *,
+    seed: int = 0,
+    crutch_jitter_m: float = 0.0,
+    record: bool = False,
+) -> EpisodeSpec:
+    """The episode ``params`` ask for, walked by ``patient`` (``ValueError`` if out of range)."""
+    return EpisodeSpec(
+        k=params.k,
+        t=params.t,
+        slope_deg=params.slope_deg,
+        n_steps=params.n_steps,
+        fixed_step_m=params.fixed_step_m,
+        patient=patient,
+        weights=cost_weights(params.weights),
+        cost_form=params.cost_form,
+        seed=seed,
+        crutch_jitter_m=crutch_jitter_m,
+        record=record,
+    )
+
+
+def learn_spec(params: LearnParams, patient: Patient) -> LearnSpec:
+    """The learning job ``params`` ask for, for ``patient`` (``ValueError`` if out of range)."""
+    return LearnSpec(
+        k0=params.k0,
+        t0=params.t0,
+        slope_deg=params.slope_deg,
+        n_steps=params.n_steps,
+        n_rollouts=params.n_rollouts,
+        n_updates=params.n_updates,
+        sigma=(params.sigma[0], params.sigma[1]),
+        lam=params.lam,
+        weights=cost_weights(params.weights),
+        patient=patient,
+        seed=params.seed,
+    )
