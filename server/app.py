@@ -19,7 +19,6 @@ import re
 from collections.abc import AsyncIterator
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Literal, TypeVar
 
 from fastapi import APIRouter, Depends, FastAPI, Header, HTTPException, Path, Query, Request
@@ -49,16 +48,10 @@ from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE, RETRY_AFTER_S, DatabaseGone
+from exogait.sessions.job_events import DatabaseJobStore, replayed_event, started_event
+from exogait.sessions.launch import launch, resume
 from exogait.sessions.lease import ServerLease
-from exogait.sessions.queue import (
-    JobQueue,
-    QueueFull,
-    Stopped,
-    launch,
-    replayed_event,
-    resume,
-    started_event,
-)
+from exogait.sessions.queue import JobQueue, QueueFull, Stopped
 from exogait.sessions.requests import cost_weights, episode_spec, learn_spec
 from exogait.sessions.runner import WORKER_DIED
 from exogait.sessions.stamp import VERSION
@@ -79,28 +72,6 @@ refused before it is read, rather than parsed and then found invalid."""
 TOO_BIG = f"the request body is over {MAX_BODY_BYTES // 1024} kB"
 FIELD_FIRST = re.compile(r"^([a-z][a-z0-9_]*(?:\.[a-z0-9_]+)*) (?:must|is|has|needs)\b")
 """A storage-layer message that starts with the name of its field ("mass_kg must be ...")."""
-
-
-@dataclass
-class DatabaseJobStore:
-    """The job queue's record keeper, over ``sessions.jobs``."""
-
-    db: Database
-
-    def started(self, job_id: int) -> None:
-        job_store.set_status(self.db, job_id, "running")
-
-    def updated(self, job_id: int, update: dict[str, Any], checkpoint: dict[str, Any]) -> None:
-        job_store.append_update(self.db, job_id, update, checkpoint)
-
-    def finished(
-        self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
-    ) -> None:
-        job_store.set_status(self.db, job_id, status, result=result, error=error)
-
-    def stored_end(self, job_id: int) -> dict[str, Any]:
-        job = job_store.load_job(self.db, job_id)
-        return {"status": job.status, "result": job.result, "error": job.error}
 
 
 class State:

@@ -22,67 +22,30 @@ import logging
 import queue
 import threading
 from collections.abc import Callable
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
 from exogait.models.episode import EpisodeResult, EpisodeSpec
-from exogait.models.learning import LearnSpec, UpdateRecord
-from exogait.sessions import Database
-from exogait.sessions import jobs as job_store
-from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict, DatabaseGone
+from exogait.models.learning import LearnSpec
+from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict
+from exogait.sessions.job_events import (
+    STOPPING,
+    JobEnd,
+    JobStore,
+    failure_text,
+    replayed_event,
+    started_event,
+)
 from exogait.sessions.jobs import SERVER_STOPPED
-from exogait.sessions.runner import WORKER_DIED, Cancelled, EpisodePool, LearningJob, UpdateEvent
-from exogait.sessions.tables import Job, User
+from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 
 log = logging.getLogger("exogait.jobs")
 
 DEFAULT_QUEUE_SIZE = 8
 RECORD_RETRY_S = 2.0
 """Seconds between attempts to record a job's end while the database cannot be reached."""
-STOPPING = {
-    "type": "end",
-    "status": "interrupted",
-    "error": "the server is stopping: the job ends after its update in progress, "
-    "interrupted (resumable) unless it finished first; its status says which",
-}
-"""The last event of every stream open when the server stops."""
-
-
 CancelOutcome = Literal["cancelled", "requested"]
 """What ``JobQueue.cancel`` did: ended a waiting job, or asked the running one to stop."""
-
-
-def started_event(spec: LearnSpec) -> dict[str, Any]:
-    """The event of a job leaving the queue to run (streamed live, and in replays)."""
-    return {"type": "started", "n_updates": spec.n_updates}
-
-
-def replayed_event(record: dict[str, Any], spec: LearnSpec, done: bool) -> dict[str, Any]:
-    """A stored update as the same ``update`` event a live job streams (no timings)."""
-    update = UpdateRecord.from_dict(record)
-    event = UpdateEvent.of(update, spec, elapsed_s=None, eta_s=None, done=done, stop_reason=None)
-    return {"type": "update", **event.to_dict()}
-
-
-DATABASE_FAILED = (
-    "the database failed or could not be reached during the job (the server's log says why): "
-    "resume the job once it is back"
-)
-"""A job's error when the database failed it: the driver's message names the database's host,
-port and name, for the log, not for clinicians; and after its first line come the SQL
-statement and its parameters, as long as a checkpoint."""
-
-
-def _failure(exc: Exception) -> str:
-    """The error message of a job that failed with ``exc``, as stored and streamed."""
-    if isinstance(exc, DatabaseGone):
-        return exc.public
-    if isinstance(exc, DATABASE_UNAVAILABLE):
-        return DATABASE_FAILED
-    if isinstance(exc, BrokenProcessPool):
-        return f"{WORKER_DIED}: resume the job"
-    return f"{type(exc).__name__}: {exc}"[: job_store.MAX_ERROR]
 
 
 class QueueFull(Exception):
@@ -92,79 +55,6 @@ class QueueFull(Exception):
 class Stopped(Exception):
     """The job runner takes no more jobs: its server is stopping, or lost its database to
     another server (which runs the database's jobs now)."""
-
-
-def launch(db: Database, queue: JobQueue, user: User, spec: LearnSpec, patient_id: int) -> Job:
-    """Record a new learning job of ``user`` for a patient and queue it; ``QueueFull`` if the
-    queue has no room (the job is then recorded as cancelled). Used by the REST API and the
-    live view alike."""
-    if queue.stopping:
-        raise Stopped()
-    if queue.queued() >= queue.maxsize:
-        raise QueueFull()
-    job = job_store.create_job(db, user, spec, patient_id=patient_id)
-    try:
-        queue.submit(job.id, spec)
-    except (QueueFull, Stopped):
-        job_store.set_status(db, job.id, "cancelled")
-        raise
-    return job
-
-
-RESUMABLE = ("interrupted", "cancelled", "failed")
-"""The statuses from which a job continues from its last completed update."""
-
-
-def resume(db: Database, queue: JobQueue, job: Job) -> Job:
-    """Queue a stopped job again, from the checkpoint of its last completed update. Used by
-    the REST API and the live view alike.
-
-    ``Conflict`` if it is not stopped (or was made by another version of the science, see
-    ``sessions.jobs.set_status``); ``QueueFull`` if the queue has no room (the job then stays
-    as it was).
-    """
-    job = job_store.load_job(db, job.id)  # as it is now (the caller's copy may be old)
-    if job.status not in RESUMABLE:
-        state = "has succeeded" if job.status == "succeeded" else f"is {job.status}"
-        raise Conflict(f"job {job.id} {state}; nothing to resume")
-    if queue.stopping:
-        raise Stopped()
-    if queue.queued() >= queue.maxsize:
-        raise QueueFull()
-    before, error = job.status, job.error
-    job = job_store.set_status(db, job.id, "queued")
-    try:
-        queue.submit(job.id, LearnSpec.from_dict(job.spec), checkpoint=job.checkpoint)
-    except (QueueFull, Stopped):  # since the checks above: the job stays as it was
-        job_store.set_status(db, job.id, before, error=error)
-        raise
-    return job
-
-
-class JobStore(Protocol):
-    """Where the queue records what happens to a job (implemented over ``sessions``)."""
-
-    def started(self, job_id: int) -> None: ...
-
-    def updated(self, job_id: int, update: dict[str, Any], checkpoint: dict[str, Any]) -> None: ...
-
-    def finished(
-        self, job_id: int, status: str, result: dict[str, Any] | None, error: str | None
-    ) -> None: ...
-
-    def stored_end(self, job_id: int) -> dict[str, Any]:
-        """The job's status, result and error as stored (read when the store refused the
-        queue's end)."""
-        ...
-
-
-@dataclass(frozen=True)
-class _End:
-    """How a job ended, as ``JobStore.finished`` takes it."""
-
-    status: str
-    result: dict[str, Any] | None = None
-    error: str | None = None
 
 
 class _Subscriber(Protocol):
@@ -210,7 +100,7 @@ class JobQueue:
         self._lock = threading.Lock()
         self._listeners: list[Callable[[int], None]] = []
         self._stopping = False
-        self._unrecorded: dict[int, _End] = {}  # ends the database could not take yet
+        self._unrecorded: dict[int, JobEnd] = {}  # ends the database could not take yet
         self._recorder: threading.Thread | None = None
         self._closed = threading.Event()
         self._thread = threading.Thread(target=self._work, name="exogait-jobs", daemon=True)
@@ -407,7 +297,7 @@ class JobQueue:
 
     # -- job ends the database could not take --------------------------------------------------
 
-    def _record(self, job_id: int, end: _End) -> None:
+    def _record(self, job_id: int, end: JobEnd) -> None:
         """Record a job's end. If the database cannot be reached, keep the end (retried
         every ``RECORD_RETRY_S``) and re-raise; an end it refuses (``Conflict``: someone
         else ended the job) is dropped and re-raised."""
@@ -432,7 +322,7 @@ class JobQueue:
             raise
         self._drop_kept(job_id, end)
 
-    def _drop_kept(self, job_id: int, end: _End) -> None:
+    def _drop_kept(self, job_id: int, end: JobEnd) -> None:
         with self._lock:
             if self._unrecorded.get(job_id) is end:
                 del self._unrecorded[job_id]
@@ -479,7 +369,7 @@ class JobQueue:
             except Exception:  # e.g. the database went away: the next job may still run
                 log.exception("the runner could not record the end of job %s", entry.job_id)
 
-    def _end(self, entry: _Entry, end: _End) -> None:
+    def _end(self, entry: _Entry, end: JobEnd) -> None:
         """Record the job's end, or keep it for when the database is back; then stream it.
 
         An end the store refuses (someone else ended the job meanwhile) is not the job's end:
@@ -515,11 +405,11 @@ class JobQueue:
             self._publish(entry, event)
 
     def _interrupted(self, entry: _Entry) -> None:
-        self._end(entry, _End("interrupted", error=SERVER_STOPPED))
+        self._end(entry, JobEnd("interrupted", error=SERVER_STOPPED))
 
     def _end_cancelled(self, entry: _Entry) -> None:
         try:
-            self._end(entry, _End("cancelled", error=entry.cancel_reason))
+            self._end(entry, JobEnd("cancelled", error=entry.cancel_reason))
         finally:
             self._publish(entry, None)
 
@@ -571,13 +461,13 @@ class JobQueue:
             }
         except Cancelled:
             if entry.cancelled:  # by its user, even if the server is stopping too
-                self._end(entry, _End("cancelled", error=entry.cancel_reason))
+                self._end(entry, JobEnd("cancelled", error=entry.cancel_reason))
             else:
                 self._interrupted(entry)
         except Exception as exc:  # a job's failure must not stop the queue
             log.exception("learning job %s failed", job_id)
-            self._end(entry, _End("failed", error=_failure(exc)))
+            self._end(entry, JobEnd("failed", error=failure_text(exc)))
         else:  # (outside the try: a refused record of success is not a failure of the job)
-            self._end(entry, _End("succeeded", result=result))
+            self._end(entry, JobEnd("succeeded", result=result))
         finally:
             self._publish(entry, None)

@@ -22,12 +22,12 @@ from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
 from exogait.server import schemas
-from exogait.server.app import DatabaseJobStore
 from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
-from exogait.sessions.queue import DATABASE_FAILED, RECORD_RETRY_S, JobQueue
+from exogait.sessions.job_events import DATABASE_FAILED, DatabaseJobStore
+from exogait.sessions.queue import RECORD_RETRY_S, JobQueue
 from exogait.sessions.runner import WORKER_DIED, EpisodePool, LearningJob
 from exogait.sessions.stamp import science_stamp
 from exogait.sessions.tables import AUDIT_ENTITIES, JOB_STATUSES
@@ -1000,7 +1000,8 @@ def test_a_server_that_lost_its_lease_answers_503_and_is_not_ready(tmp_path) -> 
     """Another server took the database (its lease lost): this one must not go on queueing
     jobs it can never run, nor say it is ready."""
     from exogait.server.bench.web import InProcessServer, signed_in_cookie
-    from exogait.sessions.queue import Stopped, launch
+    from exogait.sessions.launch import launch
+    from exogait.sessions.queue import Stopped
 
     db_url = f"sqlite:///{tmp_path / 'lost.sqlite3'}"
     token = add_user(db_url, "alice", "clinician")

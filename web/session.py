@@ -56,7 +56,8 @@ from exogait.sessions import patients as patient_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.landscape_cache import LandscapeCache
-from exogait.sessions.queue import JobQueue, QueueFull, Stopped, launch, resume
+from exogait.sessions.launch import launch, resume
+from exogait.sessions.queue import JobQueue, QueueFull, Stopped
 from exogait.sessions.stamp import made_by, science_stamp
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.episodes import EpisodeWorker
