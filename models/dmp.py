@@ -3,57 +3,37 @@
 The model is the Ijspeert/Schaal discrete DMP the paper uses, one transformation system per
 dimension (the swing ankle uses [x, z] in metres), all driven by one canonical system:
 
-* canonical system: tau ds/dt = -alpha_s s, s(0) = 1, solved exactly as
-  s(t) = exp(-alpha_s t / tau); tau is the movement duration in seconds, so s has fallen to
-  exp(-alpha_s) when the movement ends;
-* Gaussian kernels, eq. (5): psi_i(s) = exp(-h_i (s - c_i)^2). The paper calls h_i the
-  "height" and c_i the "width"; in fact c_i is the centre and h_i the inverse squared width.
-  The centres are spaced evenly in time, c_i = exp(-alpha_s * linspace(0, 1, N)), and
-  h_i = 1 / (c_{i+1} - c_i)^2, so each kernel has fallen to exp(-1) at its neighbour's centre
-  (neighbours cross at exp(-1/4));
-* forcing term, eq. (4): f(s) = sum_i w_i psi_i(s) s / sum_i psi_i(s);
+* the canonical system, the Gaussian kernels of eq. (5), the forcing term of eq. (4) and its
+  scaling to a new start and goal: ``dmp_forcing.py``;
 * transformation system, eq. (3): tau dv/dt = K (g - x) - D v + scale * f(s), tau dx/dt = v,
-  with D = 2 sqrt(K) by default (critically damped). Note that v = tau dx/dt is not the
-  velocity; trajectories report the velocity dx/dt in units per second as ``xd``.
+  with D = 2 sqrt(K) by default (critically damped), integrated in ``dmp_rollout.py``.
 
 Fitting inverts eq. (3) on a demonstration. Eq. (6) as printed,
 f = (K (g - x) + D v + tau dv/dt) / (g - x0), has a sign slip; solving eq. (3) for f gives
 f = (tau dv/dt - K (g - x) + D v) / (g - x0), which is what is fitted. The weights of all
 dimensions come from one batch least-squares regression on the kernel features.
-
-Scaling of the forcing term (the brief's "DMP scaling" decision) is a constructor option:
-
-* ``"amplitude"`` (default): f is multiplied by (g - x0) / (g_demo - x0_demo) per dimension,
-  or by 1 where the demonstration's amplitude |g_demo - x0_demo| is tiny (at most
-  ``MIN_AMPLITUDE_FRACTION`` of that dimension's range in the demonstration), as dmpbbo does.
-  The demo swing starts and ends at height 0, so z keeps its demonstrated clearance whatever
-  the goal height, while x stretches with the step length.
-* ``"paper"``: f is multiplied by (g - x0), exactly as eq. (3) and (6). Where the demo has
-  g == x0 in a dimension the fit divides by 1 instead, to avoid 0/0, but the rollout still
-  multiplies by (g - x0): a swing whose goal height equals its start height gets no lift at
-  all. That is the paper's behaviour, kept for comparison only.
-* ``"none"``: f is used unscaled, as movement_primitives does; the forcing term is the
-  demonstration's whatever the new start and goal.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from exogait.models.checks import finite, finite_array, integer_at_least, positive
-
-ScalingMode = Literal["amplitude", "paper", "none"]
-"""How the forcing term is scaled to a new start and goal; see the module docstring."""
-
-SCALING_MODES: tuple[str, ...] = get_args(ScalingMode)
-
-DEFAULT_SCALING: ScalingMode = "amplitude"
-"""Keeps the demonstrated clearance when the goal height equals the start height."""
+from exogait.models.checks import finite_array, integer_at_least, positive
+from exogait.models.dmp_forcing import (
+    DEFAULT_SCALING,
+    SCALING_MODES,
+    ScalingMode,
+    forcing_scale,
+    kernel_centres,
+    kernel_features,
+    kernel_widths,
+    phase,
+    tiny_amplitudes,
+)
+from exogait.models.dmp_rollout import DMPTrajectory, integrate, time_grid
 
 DEFAULT_N_KERNELS: int = 30
 """Kernels per dimension: enough to reproduce the 0.3 m demo swing to well under 1 mm RMS."""
@@ -63,81 +43,6 @@ DEFAULT_STIFFNESS: float = 150.0
 
 DEFAULT_ALPHA_S: float = 4.0
 """alpha_s of the canonical system: the phase has decayed to exp(-4) = 1.8 % at t = tau."""
-
-MIN_AMPLITUDE_FRACTION: float = 1e-3
-"""A demo amplitude |g - x0| at most this fraction of the dimension's range counts as zero."""
-
-MAX_STEPS: int = 1_000_000
-"""Upper bound on integration steps per rollout, so a tiny dt fails fast instead of hanging."""
-
-
-def _expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a Taylor series (small matrices only)."""
-    norm = float(np.abs(m).sum(axis=1).max())
-    # Scale so the norm is <= 0.5: 18 Taylor terms are then exact to machine precision.
-    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.0 else 0
-    a = m / 2.0**squarings
-    result = np.eye(m.shape[0])
-    term = np.eye(m.shape[0])
-    for k in range(1, 19):
-        term = term @ a / k
-        result = result + term
-    for _ in range(squarings):
-        result = result @ result
-    return result
-
-
-def _interpolate(t: np.ndarray, values: np.ndarray, time_s: float) -> np.ndarray:
-    """Linear interpolation of ``values`` (n, d) at ``time_s``, clamped to [t[0], t[-1]]."""
-    time = min(max(finite("time_s", time_s), float(t[0])), float(t[-1]))
-    i = int(np.searchsorted(t, time, side="right")) - 1
-    i = min(max(i, 0), len(t) - 2)
-    w = (time - t[i]) / (t[i + 1] - t[i])
-    return values[i] + w * (values[i + 1] - values[i])
-
-
-@dataclass(frozen=True)
-class DMPTrajectory:
-    """A rolled-out DMP: times ``t`` (n,) in s from 0, positions ``x`` (n, d) and velocities
-    ``xd`` (n, d) in units/s (m/s for the ankle). The arrays are read-only copies."""
-
-    t: np.ndarray
-    x: np.ndarray
-    xd: np.ndarray
-
-    def __post_init__(self) -> None:
-        t = finite_array("t", self.t, ndim=1).copy()
-        x = finite_array("x", self.x, ndim=2).copy()
-        xd = finite_array("xd", self.xd, ndim=2).copy()
-        if len(t) < 2:
-            raise ValueError(f"t must have at least 2 samples, got {len(t)}")
-        if np.any(np.diff(t) <= 0.0):
-            raise ValueError("t must be strictly increasing")
-        if x.shape[0] != len(t):
-            raise ValueError(f"x must have one row per sample of t, got shape {x.shape}")
-        if xd.shape != x.shape:
-            raise ValueError(f"xd must have the shape of x {x.shape}, got {xd.shape}")
-        for name, arr in (("t", t), ("x", x), ("xd", xd)):
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-
-    @property
-    def duration_s(self) -> float:
-        """Time from the first to the last sample, s."""
-        return float(self.t[-1] - self.t[0])
-
-    @property
-    def n_dims(self) -> int:
-        """Number of dimensions d."""
-        return int(self.x.shape[1])
-
-    def at(self, time_s: float) -> np.ndarray:
-        """Position (d,) at ``time_s`` by linear interpolation, clamped to the trajectory's span."""
-        return _interpolate(self.t, self.x, time_s)
-
-    def velocity_at(self, time_s: float) -> np.ndarray:
-        """Velocity (d,) in units/s at ``time_s``, interpolated and clamped like ``at``."""
-        return _interpolate(self.t, self.xd, time_s)
 
 
 class DMP:
@@ -174,9 +79,8 @@ class DMP:
         if scaling not in SCALING_MODES:
             raise ValueError(f"scaling must be one of {SCALING_MODES}, got {scaling!r}")
         self._scaling: ScalingMode = scaling
-        self._centres = np.exp(-self._alpha_s * np.linspace(0.0, 1.0, self._n_kernels))
-        widths = 1.0 / np.diff(self._centres) ** 2
-        self._widths = np.append(widths, widths[-1])
+        self._centres = kernel_centres(self._n_kernels, self._alpha_s)
+        self._widths = kernel_widths(self._centres)
         self._weights = np.zeros((self._n_kernels, self._n_dims))
         self._demo_x0: np.ndarray | None = None
         self._demo_goal: np.ndarray | None = None
@@ -282,15 +186,11 @@ class DMP:
 
     def phase(self, time_s: ArrayLike, duration_s: float) -> np.ndarray:
         """Canonical system tau ds/dt = -alpha_s s with tau = ``duration_s``, solved exactly."""
-        tau = positive("duration_s", duration_s)
-        return np.exp(-self._alpha_s * np.asarray(time_s, dtype=float) / tau)
+        return phase(time_s, duration_s, self._alpha_s)
 
     def _features(self, s: np.ndarray) -> np.ndarray:
-        """Normalised kernel features psi_i(s) s / sum_j psi_j(s) of eq. (4)-(5), (n, N)."""
-        psi = np.exp(-self._widths * (s[:, None] - self._centres) ** 2)
-        # The phase stays inside the span of the centres, so the sum never underflows in use;
-        # the floor only protects callers that evaluate f far outside it.
-        return psi * s[:, None] / np.maximum(psi.sum(axis=1, keepdims=True), 1e-300)
+        """Normalised kernel features of eq. (4)-(5) at phases ``s`` (n,), (n, N)."""
+        return kernel_features(s, self._centres, self._widths)
 
     def forcing(self, s: ArrayLike) -> np.ndarray:
         """Forcing term f(s) of eq. (4), before scaling, at phases ``s`` (n,): (n, d)."""
@@ -332,7 +232,7 @@ class DMP:
         tau = float(t_arr[-1] - t_arr[0])
         x0, goal = y_arr[0].copy(), y_arr[-1].copy()
         amplitude = goal - x0
-        tiny = np.abs(amplitude) <= MIN_AMPLITUDE_FRACTION * np.ptp(y_arr, axis=0)
+        tiny = tiny_amplitudes(amplitude, y_arr)
         # Second-order differences at the edges too, so the end points are not biased.
         xd = np.gradient(y_arr, t_arr, axis=0, edge_order=2)
         xdd = np.gradient(xd, t_arr, axis=0, edge_order=2)
@@ -349,16 +249,12 @@ class DMP:
         self._demo_tiny = tiny
 
     def forcing_scale(self, x0: ArrayLike, goal: ArrayLike) -> np.ndarray:
-        """Per-dimension factor multiplying f in eq. (3) for this start and goal, (d,)."""
+        """The factor on f in eq. (3) per dimension for this start and goal, (d,), by the
+        scaling mode (``dmp_forcing.forcing_scale``)."""
         self._demo()
         x0_arr = self._vector("x0", x0)
         goal_arr = self._vector("goal", goal)
-        if self._scaling == "none":
-            return np.ones(self._n_dims)
-        if self._scaling == "paper":
-            return goal_arr - x0_arr
-        safe = np.where(self._demo_tiny, 1.0, self._demo_amplitude)
-        return np.where(self._demo_tiny, 1.0, (goal_arr - x0_arr) / safe)
+        return forcing_scale(self._scaling, x0_arr, goal_arr, self._demo_amplitude, self._demo_tiny)
 
     def _vector(self, name: str, value: ArrayLike) -> np.ndarray:
         arr = np.atleast_1d(finite_array(name, value))
@@ -377,51 +273,14 @@ class DMP:
 
         Defaults are the demonstration's start, goal and duration. tau = ``duration_s``, so
         the path keeps its shape in phase and only its timing stretches. The time step is
-        ``dt`` s or slightly less, so that a whole number of steps ends at ``duration_s``.
-        The spring-damper part is discretised exactly (matrix exponential) with the forcing
-        term linear between samples: accurate and stable for any dt, K and tau.
+        ``dt`` s or slightly less, so that a whole number of steps ends at ``duration_s``;
+        ``dmp_rollout.integrate`` says how eq. (3) is discretised.
         """
         demo_x0, demo_goal, demo_duration = self._demo()
         x0_arr = demo_x0 if x0 is None else self._vector("x0", x0)
         goal_arr = demo_goal if goal is None else self._vector("goal", goal)
         tau = demo_duration if duration_s is None else positive("duration_s", duration_s)
-        step = positive("dt", dt)
-        n_steps = max(1, math.ceil(tau / step - 1e-9))
-        if n_steps > MAX_STEPS:
-            raise ValueError(f"dt is too small: {n_steps} steps exceed {MAX_STEPS}")
-        h = tau / n_steps
-
-        t = np.linspace(0.0, tau, n_steps + 1)
+        t = time_grid(tau, positive("dt", dt))
         scale = self.forcing_scale(x0_arr, goal_arr)
         u = scale * (self._features(self.phase(t, tau)) @ self._weights)
-
-        # State [e, v] per dimension with e = x - g: de/dt = v / tau,
-        # dv/dt = (-K e - D v + u) / tau. Augmenting with u and its per-step change gives the
-        # exact first-order-hold discretisation from one 4x4 exponential.
-        m = np.zeros((4, 4))
-        m[0, 1] = h / tau
-        m[1, 0] = -self._stiffness * h / tau
-        m[1, 1] = -self._damping * h / tau
-        m[1, 2] = h / tau
-        m[2, 3] = 1.0
-        ex = _expm(m)
-        (p00, p01), (p10, p11) = ex[:2, :2].tolist()
-        du = np.diff(u, axis=0)
-        q_e = (ex[0, 2] * u[:-1] + ex[0, 3] * du).T.tolist()
-        q_v = (ex[1, 2] * u[:-1] + ex[1, 3] * du).T.tolist()
-
-        e_out = np.empty((n_steps + 1, self._n_dims))
-        v_out = np.empty((n_steps + 1, self._n_dims))
-        # Plain floats: for d = 2 and ~500 steps this beats per-step numpy calls ~10x.
-        for j in range(self._n_dims):
-            e = float(x0_arr[j] - goal_arr[j])
-            v = 0.0
-            es = [e]
-            vs = [v]
-            for qe, qv in zip(q_e[j], q_v[j], strict=True):
-                e, v = p00 * e + p01 * v + qe, p10 * e + p11 * v + qv
-                es.append(e)
-                vs.append(v)
-            e_out[:, j] = es
-            v_out[:, j] = vs
-        return DMPTrajectory(t=t, x=e_out + goal_arr, xd=v_out / tau)
+        return integrate(t, u, x0_arr, goal_arr, tau, self._stiffness, self._damping)

@@ -42,13 +42,6 @@ def rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
 
 
-def loop_demo() -> tuple[np.ndarray, np.ndarray]:
-    """A demonstration that ends where it starts in every dimension (g == x0)."""
-    t = np.linspace(0.0, 1.0, 201)
-    y = np.column_stack([0.1 * np.sin(np.pi * t) ** 2, 0.05 * np.sin(2 * np.pi * t) ** 2])
-    return t, y + [0.2, -0.1]
-
-
 # -- defaults and construction --------------------------------------------------------------
 
 
@@ -61,18 +54,6 @@ def test_defaults() -> None:
     assert d.scaling == DEFAULT_SCALING == "amplitude"
     assert not d.is_fitted
     assert set(SCALING_MODES) == {"amplitude", "paper", "none"}
-
-
-def test_kernel_centres_are_spaced_in_time() -> None:
-    d = DMP(n_dims=1, n_kernels=5, alpha_s=4.0)
-    np.testing.assert_allclose(d.centres, np.exp(-4.0 * np.linspace(0.0, 1.0, 5)))
-    np.testing.assert_allclose(d.widths[:-1], 1.0 / np.diff(d.centres) ** 2)
-    assert np.all(d.widths > 0)
-
-
-def test_canonical_system_decays_from_one(dmp: DMP) -> None:
-    s = dmp.phase([0.0, 0.5, 1.0], duration_s=1.0)
-    np.testing.assert_allclose(s, np.exp(-DEFAULT_ALPHA_S * np.array([0.0, 0.5, 1.0])))
 
 
 def test_fit_remembers_demo(dmp: DMP, demo: tuple[np.ndarray, np.ndarray]) -> None:
@@ -113,14 +94,6 @@ def test_reproduces_demo_shifted_in_time(demo: tuple[np.ndarray, np.ndarray]) ->
     assert rms(sample(traj, t), y) <= 1.0 * MM
 
 
-def test_velocity_is_the_derivative_of_position(dmp: DMP) -> None:
-    traj = dmp.rollout()
-    numeric = np.gradient(traj.x, traj.t, axis=0, edge_order=2)
-    assert np.max(np.abs(numeric - traj.xd)) < 1e-3  # m/s
-    np.testing.assert_allclose(traj.xd[0], 0.0, atol=1e-12)
-    assert np.max(np.abs(traj.xd[:, 0])) > 0.4  # a 0.3 m step in 1 s peaks near 0.56 m/s
-
-
 def test_new_goal_is_reached_within_1mm(dmp: DMP) -> None:
     goal = np.array([0.4, 0.05])
     traj = dmp.rollout(goal=goal)
@@ -157,83 +130,6 @@ def test_goal_in_z_moves_end_in_z(dmp: DMP) -> None:
     np.testing.assert_allclose(ends, [0.0, 0.03, 0.06], atol=1.0 * MM)
 
 
-# -- scaling modes: the brief's "DMP scaling" decision ---------------------------------------
-
-
-def clearance_ratio(d: DMP, x0: list[float], goal: list[float]) -> float:
-    traj = d.rollout(x0=x0, goal=goal)
-    return float((traj.x[:, 1].max() - x0[1]) / DEMO_CLEARANCE_M)
-
-
-def test_level_goal_keeps_clearance_by_default(dmp: DMP) -> None:
-    assert clearance_ratio(dmp, [0.1, 0.2], [0.5, 0.2]) >= 0.8
-    assert clearance_ratio(dmp, [0.0, 0.0], [0.15, 0.0]) >= 0.8
-
-
-def test_paper_scaling_loses_clearance_on_level_goal(demo: tuple[np.ndarray, np.ndarray]) -> None:
-    """Eq. (3) multiplies f by g - x0 = 0 in z: no lift. This is why the default exists."""
-    t, y = demo
-    paper = DMP.from_demonstration(t, y, scaling="paper")
-    assert abs(clearance_ratio(paper, [0.1, 0.2], [0.5, 0.2])) < 0.01
-    # Even the demo itself cannot be reproduced in z.
-    assert paper.rollout().x[:, 1].max() < 1.0 * MM
-
-
-def test_paper_scaling_equals_amplitude_where_demo_amplitude_is_not_zero() -> None:
-    t = np.linspace(0.0, 1.0, 101)
-    y = (np.sin(0.5 * np.pi * t) ** 2 + 0.2 * np.sin(2 * np.pi * t))[:, None]
-    paper = DMP.from_demonstration(t, y, scaling="paper")
-    amplitude = DMP.from_demonstration(t, y, scaling="amplitude")
-    a = paper.rollout(x0=[0.5], goal=[3.0]).x
-    b = amplitude.rollout(x0=[0.5], goal=[3.0]).x
-    np.testing.assert_allclose(a, b, atol=1e-9)
-    # The paper's weights are the delta_i of eq. (4): f divided by the demo amplitude.
-    np.testing.assert_allclose(paper.weights * (y[-1] - y[0]), amplitude.weights, rtol=1e-9)
-
-
-def test_no_scaling_keeps_forcing_term_unscaled(demo: tuple[np.ndarray, np.ndarray]) -> None:
-    t, y = demo
-    none = DMP.from_demonstration(t, y, scaling="none")
-    np.testing.assert_allclose(none.forcing_scale([0.0, 0.0], [0.9, 0.3]), [1.0, 1.0])
-    traj = none.rollout(goal=[0.4, 0.0])
-    assert traj.x[-1, 0] == pytest.approx(0.4, abs=1.0 * MM)
-    # Without scaling the x path is not a stretched copy of the demo.
-    stretched = sample(traj, t)[:, 0] - y[:, 0] * 0.4 / 0.3
-    assert np.max(np.abs(stretched)) > 5.0 * MM
-
-
-def test_forcing_scale_per_mode(demo: tuple[np.ndarray, np.ndarray]) -> None:
-    t, y = demo
-    x0, goal = [0.1, 0.2], [0.7, 0.25]
-    scales = {
-        mode: DMP.from_demonstration(t, y, scaling=mode).forcing_scale(x0, goal)
-        for mode in SCALING_MODES
-    }
-    np.testing.assert_allclose(scales["amplitude"], [0.6 / 0.3, 1.0])
-    np.testing.assert_allclose(scales["paper"], [0.6, 0.05])
-    np.testing.assert_allclose(scales["none"], [1.0, 1.0])
-
-
-@pytest.mark.parametrize("mode", SCALING_MODES)
-def test_goal_equal_to_start_gives_no_nan(mode: str, demo: tuple[np.ndarray, np.ndarray]) -> None:
-    t, y = loop_demo()
-    d = DMP.from_demonstration(t, y, scaling=mode)
-    assert np.all(np.isfinite(d.weights))
-    for traj in (
-        d.rollout(),
-        d.rollout(x0=[1.0, 1.0], goal=[1.0, 1.0]),
-        d.rollout(x0=[1.0, 1.0], goal=[1.3, 1.1]),
-    ):
-        assert np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.xd))
-        assert np.max(np.abs(traj.x)) < 10.0
-    if mode != "paper":
-        assert rms(sample(d.rollout(), t), y) <= 1.0 * MM
-    # A demo with g != x0, rolled out with g == x0.
-    swing = DMP.from_demonstration(*demo, scaling=mode).rollout(x0=[0.1, 0.0], goal=[0.1, 0.0])
-    assert np.all(np.isfinite(swing.x)) and np.all(np.isfinite(swing.xd))
-    assert np.max(np.abs(swing.x)) < 10.0
-
-
 # -- temporal scaling -------------------------------------------------------------------------
 
 
@@ -249,43 +145,6 @@ def test_temporal_scaling_keeps_path(dmp: DMP, demo: tuple[np.ndarray, np.ndarra
     np.testing.assert_allclose(
         np.max(np.abs(slow.xd), axis=0), np.max(np.abs(base.xd), axis=0) / factor, rtol=1e-2
     )
-
-
-def test_odd_duration_ends_exactly_and_dt_is_an_upper_bound(dmp: DMP) -> None:
-    traj = dmp.rollout(duration_s=0.7317, dt=0.002)
-    assert traj.t[-1] == pytest.approx(0.7317, abs=1e-12)
-    assert np.max(np.diff(traj.t)) <= 0.002 + 1e-12
-
-
-def test_coarse_dt_stays_accurate(dmp: DMP, demo: tuple[np.ndarray, np.ndarray]) -> None:
-    t, y = demo
-    assert rms(sample(dmp.rollout(dt=0.02), t), y) <= 1.0 * MM
-
-
-# -- trajectory sampling ---------------------------------------------------------------------
-
-
-def test_at_interpolates_and_clamps() -> None:
-    traj = DMPTrajectory(
-        t=np.array([0.0, 1.0, 2.0]),
-        x=np.array([[0.0, 0.0], [1.0, 2.0], [3.0, 2.0]]),
-        xd=np.zeros((3, 2)),
-    )
-    np.testing.assert_allclose(traj.at(0.5), [0.5, 1.0])
-    np.testing.assert_allclose(traj.at(1.5), [2.0, 2.0])
-    np.testing.assert_allclose(traj.at(2.0), [3.0, 2.0])
-    np.testing.assert_allclose(traj.at(-1.0), [0.0, 0.0])
-    np.testing.assert_allclose(traj.at(9.0), [3.0, 2.0])
-    with pytest.raises(ValueError, match=r"^time_s\b"):
-        traj.at(float("nan"))
-
-
-def test_trajectory_is_read_only(dmp: DMP) -> None:
-    traj = dmp.rollout()
-    with pytest.raises(ValueError):
-        traj.x[0, 0] = 1.0
-    with pytest.raises(AttributeError):
-        traj.t = np.zeros(3)  # type: ignore[misc]
 
 
 # -- bad input -------------------------------------------------------------------------------
