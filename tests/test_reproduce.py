@@ -1,11 +1,15 @@
-"""``exogait reproduce``: one quick run, then its files, and verdicts that follow from the data."""
+"""``exogait reproduce`` (``exogait.server.reproduce.run``): one quick run, then its files, and
+verdicts that follow from the data; bad input, and a run that fails.
 
-import copy
+The quick run is made once per test session (``quick_run``) and shared with the other
+``test_reproduce_*`` files, which import it from here: a run takes about a minute."""
+
 import csv
 import math
 import re
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -22,18 +26,25 @@ SECTIONS = (
 )
 
 
+_QUICK_RUN: dict[str, Any] = {}
+
+
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The session's one quick run: its directory, ``Report``, progress lines and wall time."""
+    if not _QUICK_RUN:
+        out = tmp_path_factory.mktemp("repro") / "out"
+        messages: list[str] = []
+        start = time.perf_counter()
+        report = rp.reproduce(out, quick=True, workers=2, progress=messages.append)
+        _QUICK_RUN.update(
+            out=out, report=report, messages=messages, wall_s=time.perf_counter() - start
+        )
+    return _QUICK_RUN
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("repro") / "out"
-    messages: list[str] = []
-    start = time.perf_counter()
-    report = rp.reproduce(out, quick=True, workers=2, progress=messages.append)
-    return {
-        "out": out,
-        "report": report,
-        "messages": messages,
-        "wall_s": time.perf_counter() - start,
-    }
+    return quick_run(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
@@ -187,110 +198,6 @@ def test_each_verdict_in_the_report_follows_from_the_csvs(run, tables) -> None:
     assert run["report"].verdicts == recomputed
 
 
-# --- the verdicts are computed: changing the data changes them ---------------------------------
-
-
-def claim(tables, name: str) -> rp.Verdict:
-    return next(v for v in rp.verdicts(tables) if v.claim == name)
-
-
-def test_claim_1_convergence_follows_final_stability(tables) -> None:
-    t = copy.deepcopy(tables)
-    for r in t["table2"]:
-        r["learned_stable_steps"] = r["n_steps"]
-        r["updates_to_converge"] = "3"
-    assert claim(t, "1").verdict == "holds"
-    t["table2"][2]["learned_stable_steps"] = "0"
-    v = claim(t, "1")
-    assert v.verdict == "differs" and "case 3" in v.reason
-    t["table2"][2]["learned_stable_steps"] = t["table2"][2]["n_steps"]
-    t["table2"][0]["updates_to_converge"] = "21"
-    assert claim(t, "1").verdict == "differs"
-
-
-def test_claim_1b_load_falls_only_for_starts_that_walk(tables) -> None:
-    t = copy.deepcopy(tables)
-    for r in t["table2"]:
-        r["first_stable_steps"] = r["n_steps"]
-        r["first_crutch_load_n"] = "660"
-        r["learned_crutch_load_n"] = "360"
-    assert claim(t, "1b").verdict == "holds"
-    t["table2"][1]["learned_crutch_load_n"] = "700"
-    assert claim(t, "1b").verdict == "differs"
-    for r in t["table2"]:
-        r["first_stable_steps"] = "0"
-    assert claim(t, "1b").verdict == "differs"
-
-
-def set_fixed(t, load: float, m: int | None = None) -> None:
-    for r in t["fig7"]:
-        if r["kind"] == "fixed":
-            r["crutch_load_n"] = str(load)
-            r["stable_steps"] = r["n_steps"] if m is None else str(m)
-
-
-def test_claim_2_learned_beats_every_stable_fixed_step(tables) -> None:
-    t = copy.deepcopy(tables)
-    learned = next(r for r in t["fig7"] if r["kind"] == "learned")
-    learned["stable_steps"] = learned["n_steps"]
-    learned["crutch_load_n"] = "300"
-    set_fixed(t, 550.0)
-    assert claim(t, "2").verdict == "holds"
-    set_fixed(t, 250.0)
-    assert claim(t, "2").verdict == "differs"
-    set_fixed(t, 250.0, m=2)  # cheaper fixed steps that fall do not count
-    assert claim(t, "2").verdict == "holds"
-    learned["stable_steps"] = "3"
-    assert claim(t, "2").verdict == "differs"
-
-
-def test_claim_2b_follows_the_015_step(tables) -> None:
-    t = copy.deepcopy(tables)
-    row = next(r for r in t["fig7"] if r["label"] == "fixed 0.15 m")
-    row["stable_steps"] = "2"
-    assert claim(t, "2b").verdict == "holds"
-    row["stable_steps"] = row["n_steps"]
-    assert claim(t, "2b").verdict == "differs"
-
-
-def test_claim_3_load_rises_with_slope(tables) -> None:
-    t = copy.deepcopy(tables)
-    for r, load in zip(t["table3"], ("283.4", "325.2", "408.7"), strict=True):
-        r["crutch_load_n"] = load
-    assert claim(t, "3").verdict == "holds"
-    t["table3"][1]["crutch_load_n"] = "500"
-    assert claim(t, "3").verdict == "differs"
-    t["table3"][1]["crutch_load_n"] = "325.2"
-    t["table3"][2]["crutch_load_n"] = ""  # no stable step on 18 degrees
-    v = claim(t, "3")
-    assert v.verdict == "differs" and "18" in v.reason
-
-
-def test_claim_4_step_length_against_the_papers(tables) -> None:
-    t = copy.deepcopy(tables)
-    for r in t["table2"]:
-        r["learned_stable_steps"] = r["n_steps"]
-        r["learned_g_m"] = "0.15"
-    assert claim(t, "4").verdict == "holds"
-    t["table2"][3]["learned_g_m"] = "0.06"
-    v = claim(t, "4")
-    assert v.verdict == "differs" and "1 of 4" in v.reason
-    t["table2"][3]["learned_stable_steps"] = "0"  # a gait that falls is not an optimum
-    assert claim(t, "4").verdict == "holds"
-
-
-def test_updates_to_converge_rule() -> None:
-    assert rp.updates_to_converge([5.0, 3.0, 0.10, 0.104, 0.1], [0, 2, 6, 6, 6], 6) == 2
-    assert rp.updates_to_converge([0.2, 0.106, 0.1], [6, 6, 6], 6) == 2  # 6% above the best
-    assert rp.updates_to_converge([0.2, 0.104, 0.1], [6, 6, 6], 6) == 1  # within 5%
-    assert rp.updates_to_converge([0.1, 0.2, 0.1], [6, 6, 6], 6) == 0  # a later stray
-    assert rp.updates_to_converge([0.1, 3.0, 0.1], [5, 3, 6], 6) == 2  # first stable one
-    assert rp.updates_to_converge([0.3, 0.1, 2.0], [6, 6, 3], 6) == 1  # the last fell
-    assert rp.updates_to_converge([5.0, 4.0, 4.0], [0, 1, 1], 6) == 2  # never stable: stop
-    with pytest.raises(ValueError):
-        rp.updates_to_converge([], [], 6)
-
-
 # --- bad input -----------------------------------------------------------------------------------
 
 
@@ -334,3 +241,11 @@ def test_a_run_that_fails_leaves_an_earlier_runs_files_as_they_were(tmp_path: Pa
     assert sorted(p.name for p in out.iterdir()) == sorted(
         [rp.REPORT_FILE, rp.CSV_FILES["table2"]]
     )  # nothing else: no staged files left behind
+
+
+def test_default_command_is_the_cli_line_of_the_run() -> None:
+    assert rp.default_command(Path("rep"), False, None) == "exogait reproduce --out rep"
+    assert (
+        rp.default_command(Path("/tmp/r"), True, 3)
+        == "exogait reproduce --out /tmp/r --quick --workers 3"
+    )
