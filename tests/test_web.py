@@ -38,8 +38,8 @@ from exogait.sessions import jobs as job_store
 from exogait.sessions import profiles as profile_store
 from exogait.sessions import users as user_store
 from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob
+from exogait.web.panels.gait import SEND_BACK_QUIET_S
 from exogait.web.proxy import COOKIE
-from exogait.web.session import SEND_BACK_QUIET_S
 
 API = "/api/v1"
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
@@ -343,7 +343,7 @@ def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_cont
     expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible()
     # Two controls changed: once they are left alone for SEND_BACK_QUIET_S, the server sends
     # the values walked back to the browser, and a k change still on its way then would be
-    # shown its older value (the race ``_show_controls_as_used`` names): a slider moved
+    # shown its older value (the race ``GaitPanel.show_as_used`` names): a slider moved
     # within that half second can jump back (a known limit, reported). The test waits.
     page.wait_for_timeout(1000 * SEND_BACK_QUIET_S + 500)
     k = slider_thumb(page, "k")
@@ -609,7 +609,7 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
 
 
 def set_number(page: Page, label: str, value: str) -> None:
-    """Type ``value`` in the number box labelled ``label`` (a text box: see session.py)."""
+    """Type ``value`` in the number box labelled ``label`` (a text box: web/panels/controls.py)."""
     box = text_box(page, label)
     box.fill(value)
     box.press("Enter")

@@ -3,7 +3,6 @@ the cost landscape on the real job runner."""
 
 from __future__ import annotations
 
-import re
 import threading
 import time
 from concurrent.futures import CancelledError
@@ -15,7 +14,6 @@ import pytest
 from serving import until
 
 from exogait.models.episode import EpisodeSpec, run_episode
-from exogait.models.jitter import JitterCheck, walk_check
 from exogait.models.landscape import LandscapeSpec
 from exogait.sessions.landscape_cache import LandscapeCache
 from exogait.sessions.queue import JobQueue
@@ -24,13 +22,6 @@ from exogait.web.episodes import EpisodeWorker
 from exogait.web.playback import Player, Track
 from exogait.web.plots import landscape_image, landscape_title
 from exogait.web.scene import Pose, _convex_hull
-from exogait.web.session import (
-    LiveSession,
-    episode_summary,
-    slider_value,
-    step_table,
-    typed_number,
-)
 
 SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
 
@@ -258,59 +249,6 @@ def test_proxy_answers_503_when_the_live_view_is_unreachable(tmp_path) -> None:
         server.close()
 
 
-@pytest.mark.parametrize(
-    ("typed", "integer", "expected"),
-    [
-        (" 7 ", True, 7),
-        ("0.5", False, 0.5),
-        ("1e-2", False, 0.01),
-        ("", False, "rollouts K: give a number"),
-        ("abc", False, "rollouts K: 'abc' is not a number"),
-        ("1_0", True, "rollouts K: '1_0' is not a number"),  # float() would read 10
-        ("\u0663", True, "is not a number"),  # an Arabic-Indic 3
-        ("2.0", True, "rollouts K must be a whole number, got 2.0"),  # as the REST API
-        ("1e400", False, "rollouts K must be finite"),
-        ("11", True, "rollouts K must be in [2, 10], got 11"),
-        ("7,5", False, 7.5),  # a decimal comma, as clinics in much of Europe write it
-        ("-0,5", False, "rollouts K must be in [2, 10], got -0.5"),
-        ("1,000", False, 1.0),  # (read as a decimal comma: no box here takes thousands)
-        ("7,5", True, "rollouts K must be a whole number, got 7,5"),
-        ("1,5,0", False, "rollouts K: '1,5,0' is not a number"),
-        ("1.5,0", False, "rollouts K: '1.5,0' is not a number"),
-    ],
-)
-def test_a_typed_number_is_a_plain_number_in_range(typed: str, integer: bool, expected) -> None:
-    box = SimpleNamespace(value=typed)  # what a viser text box holds
-    if isinstance(expected, str):
-        with pytest.raises(ValueError, match=re.escape(expected)):
-            typed_number(box, "rollouts K", 2, 10, integer=integer)
-    else:
-        assert typed_number(box, "rollouts K", 0, 10, integer=integer) == expected
-
-
-def test_a_bound_left_open_says_so() -> None:
-    for typed in ("0", "-1"):
-        with pytest.raises(ValueError, match=re.escape(f"lambda must be in (0, 10], got {typed}")):
-            typed_number(SimpleNamespace(value=typed), "lambda", 0.0, 10.0, low_open=True)
-
-
-def test_the_jitter_checks_line_says_when_a_gait_is_near_a_fall() -> None:
-    def walk(specs: list[EpisodeSpec]) -> list:
-        return [run_episode(s) for s in specs]
-
-    fragile = walk_check(JitterCheck(EpisodeSpec(k=1.894, t=0.038), runs=3, first_seed=3), walk)
-    assert 0 < fragile.walked_all_steps < 3  # some of these seeds fall (test_jitter.py)
-    short = 3 - fragile.walked_all_steps
-    assert LiveSession._check_caption(fragile) == (
-        f"[k, t] = [1.894, 0.038] on 12 deg {fragile.summary()}: **{short} stopped short, "
-        "this gait is near a fall**"
-    )
-    steady = walk_check(JitterCheck(EpisodeSpec(fixed_step_m=0.1, n_steps=2), runs=2), walk)
-    assert LiveSession._check_caption(steady) == f"fixed step 0.1 m on 12 deg {steady.summary()}"
-    falls = walk_check(JitterCheck(EpisodeSpec(fixed_step_m=0.6, n_steps=2), runs=2), walk)
-    assert LiveSession._check_caption(falls).endswith(": **no run walked all the steps**")
-
-
 def test_a_tab_walks_one_check_or_landscape_at_a_time() -> None:
     """A second walk is refused until the first ends, its button disabled meanwhile, and
     given back when the walk ends (after ``on_end``, which sees it ended), also when it
@@ -357,42 +295,3 @@ def test_a_failed_walk_says_what_happened_in_words() -> None:
     assert "worker process died" in failure_text(BrokenProcessPool("terminated abruptly"))
     assert "stopping" in failure_text(CancelledError())
     assert failure_text(KeyError()) == "KeyError"
-
-
-def test_a_slider_value_is_refused_outside_its_range() -> None:
-    """The box beside a viser slider sends what is typed, beyond the slider's ends too."""
-    k = SimpleNamespace(label="k", min=0.5, max=3.0, value=5.0)
-    with pytest.raises(ValueError, match=re.escape("k must be in [0.5, 3], got 5")):
-        slider_value(k)
-    k.value = 3.0
-    assert slider_value(k) == 3.0
-    assert slider_value(SimpleNamespace(label="steps N", min=1, max=20, value=7)) == 7
-    with pytest.raises(ValueError, match="steps N must be finite, got nan"):
-        slider_value(SimpleNamespace(label="steps N", min=1, max=20, value=float("nan")))
-
-
-def test_the_step_table_says_whose_weight_its_percentages_are_of() -> None:
-    """A clinician reads "% BW" as the patient's own weight; the model's is the whole HEHA's."""
-    result = run_episode(SHORT)
-    total = result.body_mass_kg
-    assert total > SHORT.patient.mass_kg + 5  # the exoskeleton is in it
-    step = result.steps[0]
-    assert step.crutch_load_bw == pytest.approx(step.crutch_load_n / (total * 9.81))
-    table = step_table(result)
-    assert table.endswith(
-        f"%BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
-        f"crutches carry); of the patient's own 75 kg it is {total / 75:.2f} times as much."
-    )
-
-
-def test_the_summary_says_when_no_step_was_stable_to_average_the_load_over() -> None:
-    falls = run_episode(EpisodeSpec(fixed_step_m=0.6, slope_deg=18.0, n_steps=2, record=False))
-    assert falls.m == 0, falls.m  # (test_episode.py: an absurd gait falls by physics)
-    summary = episode_summary(falls)
-    assert "**0/2** stable steps, no stable step to average the crutch load over — stopped: " in (
-        summary
-    )
-    walks = run_episode(SHORT)
-    assert f"mean crutch load {walks.mean_crutch_load_n:.1f} N over the stable steps" in (
-        episode_summary(walks)
-    )

@@ -24,7 +24,8 @@ from exogait.sessions import Database, signins
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
 from exogait.sessions.landscape_cache import LandscapeCache
 from exogait.sessions.queue import JobQueue
-from exogait.web.session import LiveContext, LiveSession
+from exogait.web.panels.tab import LiveContext
+from exogait.web.session import LiveSession
 
 log = logging.getLogger("exogait.web")
 
