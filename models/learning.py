@@ -43,13 +43,13 @@ from exogait.models.checks import finite, integer_at_least, non_negative, positi
 from exogait.models.cost import CostForm, CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.patient import Patient
-from exogait.models.pi2 import (
+from exogait.models.pi2 import PI2
+from exogait.models.pi2_config import (
     DEFAULT_KT_HIGH,
     DEFAULT_KT_LOW,
     DEFAULT_KT_SIGMA,
     DEFAULT_KT_SIGMA_DECAY,
     DEFAULT_LAMBDA,
-    PI2,
     PI2Config,
 )
 

@@ -7,18 +7,14 @@ import numpy as np
 import pytest
 
 from exogait.models.pi2 import (
-    DEFAULT_KT_HIGH,
-    DEFAULT_KT_LOW,
-    DEFAULT_LAMBDA,
     PI2,
-    PI2Config,
-    default_kt_config,
     informative_steps,
     minimize,
     path_costs,
     probabilities,
     step_weights,
 )
+from exogait.models.pi2_config import DEFAULT_KT_HIGH, DEFAULT_KT_LOW, PI2Config, default_kt_config
 
 # --- the synthetic problem ------------------------------------------------------------------
 # Per-step quadratic costs c_i(theta) = a_i ||A (theta - theta*)||^2 + b_i with the paper's
@@ -333,33 +329,6 @@ def test_bounds_hold_for_every_sample_and_theta() -> None:
 
 
 @pytest.mark.parametrize(
-    ("overrides", "name"),
-    [
-        ({"n_rollouts": 1}, "n_rollouts"),
-        ({"n_rollouts": 2.5}, "n_rollouts"),
-        ({"n_steps": 0}, "n_steps"),
-        ({"lam": 0.0}, "lam"),
-        ({"lam": -0.1}, "lam"),
-        ({"lam": math.nan}, "lam"),
-        ({"sigma": (0.1, -0.01)}, "sigma"),
-        ({"sigma": (0.1, math.inf)}, "sigma"),
-        ({"sigma_decay": 0.0}, "sigma_decay"),
-        ({"sigma_decay": 1.1}, "sigma_decay"),
-        ({"low": (3.5, -0.4)}, "low"),
-        ({"low": (0.5,)}, "low"),
-        ({"high": (3.0, 0.5, 1.0)}, "high"),
-        ({"high": (3.0, math.nan)}, "high"),
-        ({"control_cost": np.eye(3)}, "control_cost"),
-        ({"control_cost": -np.eye(2)}, "control_cost"),
-        ({"seed": -1}, "seed"),
-    ],
-)
-def test_bad_config_names_the_argument(overrides: dict, name: str) -> None:
-    with pytest.raises(ValueError, match=name):
-        default_kt_config(**overrides)
-
-
-@pytest.mark.parametrize(
     "theta0",
     [(math.nan, 0.1), (1.5, math.inf), (0.4, 0.1), (1.5, 0.6), (1.5,), (1.5, 0.1, 0.0)],
 )
@@ -385,10 +354,3 @@ def test_bad_costs_name_the_argument(costs: np.ndarray) -> None:
         opt.tell(costs)
     # A refused tell leaves the optimiser as it was.
     assert opt.history == []
-
-
-def test_defaults_are_the_documented_ones() -> None:
-    cfg = default_kt_config()
-    assert (cfg.n_rollouts, cfg.n_steps, cfg.lam) == (5, 6, DEFAULT_LAMBDA) == (5, 6, 0.1)
-    assert cfg.control_cost == ((0.0, 0.0), (0.0, 0.0))
-    assert PI2Config(sigma=(0.1,), low=(0.0,), high=(1.0,)).sigma_decay == 1.0
