@@ -23,17 +23,14 @@ give the lateral support and the CoM moves only in the sagittal plane.
 
 Only the intent is scripted. Every joint is a servo with a force limit, the ankles are passive,
 the crutch tips only push, and whether the HEHA keeps its balance, where the feet land and how
-much the crutches carry is the physics' answer. The pilot holds a planted crutch as the HEHA's
-"front leg" (Sect. 3.1): shoulder and reach track the pose that joins the planned shoulder
-to the planted tip, so the crutch follows the planned body motion and carries what the body
-puts on it; the arm never pushes less than ``CRUTCH_MIN_PUSH_N``, so a planted tip stays
-planted, and never more than the patient's strength (the actuator's force limit).
+much the crutches carry is the physics' answer. How the pilot handles the crutches is
+``crutch_pilot.py``; what the controller reads each tick is ``sensing.py``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
 from functools import lru_cache
@@ -42,10 +39,19 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from exogait.models.crutch_pilot import (
+    CRUTCH_LEAD_M,
+    CRUTCH_MOVE_S,
+    CrutchState,
+    moving_crutch_targets,
+    planted_crutch_targets,
+    smooth,
+)
 from exogait.models.dmp import DMP, DMPTrajectory
 from exogait.models.gait import SwingGoal, demo_swing_trajectory
-from exogait.models.heha import HEHA, REACH_KP, SIDES
-from exogait.models.ik import crutch_ik, leg_ik
+from exogait.models.heha import HEHA, SIDES
+from exogait.models.ik import leg_ik
+from exogait.models.sensing import Sensors
 
 CONTROL_PERIOD_STEPS = 5
 """Physics steps per control tick: 5 x 2 ms, a 100 Hz controller as exoskeletons run."""
@@ -54,7 +60,6 @@ MAX_FEEDFORWARD_RATE = 2.0
 
 # Phase durations, seconds. A slow crutch gait: about 3 s a step.
 SUPPORT_S = 0.2
-CRUTCH_MOVE_S = 0.6
 COM_SHIFT_S = 0.5
 SWING_TRIGGER_WAIT_S = 0.5
 """Longest wait for the lean after the CoM shift; then the swing starts regardless."""
@@ -68,15 +73,6 @@ SWING_ADVANCE = 0.5
 """Fraction of the step (g, h) by which the stance leg carries the pelvis on during the swing."""
 LANDING_DEPTH_M = 0.01
 """The DMP goal sits this far below the surface, so the foot lands with some load."""
-
-CRUTCH_LEAD_M = 0.35
-"""The pilot plants a crutch tip this far ahead of the swing foot's planned landing."""
-CRUTCH_LIFT_M = 0.08
-CRUTCH_CONTACT_N = 15.0
-CRUTCH_PRELOAD_M = 0.001
-"""A planted arm's target exceeds the planned length by this: 1 mm at 30 kN/m, 30 N."""
-CRUTCH_MIN_PUSH_N = 40.0
-"""The least force a pilot keeps on a planted crutch, N."""
 
 LEAN_M = 0.08
 """The CoM is moved this far ahead of the stance ankle before the swing. With the crutch
@@ -115,90 +111,6 @@ def swing_dmp() -> DMP:
     """The DMP of the swing ankle, fitted once to the demonstration swing (x, z)."""
     t, xz = demo_swing_trajectory(clearance_m=SWING_CLEARANCE_M, peak_fraction=SWING_PEAK_FRACTION)
     return DMP.from_demonstration(t, xz)
-
-
-def _smooth(s: float) -> float:
-    """Minimum-jerk interpolation weight for a phase fraction s in [0, 1]."""
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
-
-
-@dataclass
-class Sensors:
-    """What the controller reads from the simulation at one tick (sagittal x, z in metres)."""
-
-    pelvis: tuple[float, float]
-    pitch: float
-    roll: float
-    com: tuple[float, float]
-    ankle: dict[str, tuple[float, float]]
-    shoulder: dict[str, tuple[float, float]]
-    tip: dict[str, tuple[float, float]]
-    crutch_force: dict[str, float]
-    reach: dict[str, float]
-    shoulder_angle: dict[str, float]
-
-
-def trunk_pitch_roll(xmat: Sequence[float]) -> tuple[float, float]:
-    """Pitch (forward positive) and roll of the trunk from its rotation matrix (9 values,
-    row-major), radians."""
-    up_x, up_y, up_z = xmat[2], xmat[5], xmat[8]
-    return math.atan2(up_x, up_z), math.atan2(-up_y, up_z)
-
-
-def read_sensors(heha: HEHA, data: mujoco.MjData) -> Sensors:
-    """Sample the sensors and kinematics the controller and the metrics use.
-
-    Runs every control tick, so it reads each MjData array once (``tolist``) and indexes the
-    lists: a NumPy index per value would cost more than the physics between two ticks.
-    """
-    qpos = data.qpos.tolist()
-    sites = data.site_xpos.tolist()
-    bodies = data.xpos.tolist()
-    sensordata = data.sensordata.tolist()
-    pitch, roll = trunk_pitch_roll(data.xmat[heha.body["trunk"]].tolist())
-    com_adr = heha.sensor_adr["com"]
-    ankle, shoulder, tip, force, reach, shoulder_angle = {}, {}, {}, {}, {}, {}
-    for side, (
-        ankle_site,
-        arm_body,
-        tip_site,
-        force_adr,
-        reach_adr,
-        shoulder_adr,
-    ) in heha.probe.items():
-        a = sites[ankle_site]
-        ankle[side] = (a[0], a[2])
-        b = bodies[arm_body]
-        shoulder[side] = (b[0], b[2])
-        p = sites[tip_site]
-        tip[side] = (p[0], p[2])
-        force[side] = sensordata[force_adr]
-        reach[side] = qpos[reach_adr]
-        shoulder_angle[side] = qpos[shoulder_adr]
-    return Sensors(
-        pelvis=(qpos[0], qpos[2]),
-        pitch=pitch,
-        roll=roll,
-        com=(sensordata[com_adr], sensordata[com_adr + 2]),
-        ankle=ankle,
-        shoulder=shoulder,
-        tip=tip,
-        crutch_force=force,
-        reach=reach,
-        shoulder_angle=shoulder_angle,
-    )
-
-
-@dataclass
-class CrutchState:
-    """The pilot's plan for one crutch within a step."""
-
-    planted: bool = True
-    tip: tuple[float, float] = (0.0, 0.0)
-    hold_reach: float = 0.0
-    start_shoulder: float = 0.0
-    target_tip: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -307,42 +219,23 @@ class GaitController:
             self._planned.update(_NAMES[side][:2])
 
     def _crutch_planted(self, s: Sensors, side: str, pelvis: tuple[float, float]) -> None:
-        """A planted crutch, held as a "front leg" towards the planned pelvis (module doc)."""
-        c = self.crutches[side]
-        shoulder = (pelvis[0], pelvis[1] + self._geo.shoulder_z)
-        pose = crutch_ik(shoulder, c.tip, 0.0, self._geo.crutch_splay)
+        """Targets of a planted crutch towards the planned pelvis (``crutch_pilot.py``)."""
+        shoulder, reach, reach_planned = planted_crutch_targets(
+            self._geo, self.crutches[side], s.reach[side], pelvis
+        )
         names = _NAMES[side]
-        self._target[names.shoulder] = pose.shoulder
+        self._target[names.shoulder] = shoulder
         self._planned.add(names.shoulder)
-        reach = s.reach[side]
-        planned = pose.length - self._geo.crutch_rest_length + CRUTCH_PRELOAD_M
-        least = reach + CRUTCH_MIN_PUSH_N / REACH_KP
-        if planned >= least:
+        if reach_planned:
             self._planned.add(names.reach)
-        self._target[names.reach] = max(planned, least)
+        self._target[names.reach] = reach
 
     def _crutch_move(self, s: Sensors, side: str, t: float) -> None:
-        """Lift, swing forward and lower one crutch over ``CRUTCH_MOVE_S``."""
-        c = self.crutches[side]
-        rest = self._geo.crutch_rest_length
-        pose = crutch_ik(s.shoulder[side], c.target_tip, s.pitch, self._geo.crutch_splay)
-        lift_end, swing_end = 0.25 * CRUTCH_MOVE_S, 0.7 * CRUTCH_MOVE_S
-        if t < lift_end:
-            self._target[f"shoulder_{side}"] = c.start_shoulder
-            self._target[f"reach_{side}"] = c.hold_reach - CRUTCH_LIFT_M * _smooth(t / lift_end)
-        elif t < swing_end:
-            w = _smooth((t - lift_end) / (swing_end - lift_end))
-            self._target[f"shoulder_{side}"] = (1 - w) * c.start_shoulder + w * pose.shoulder
-            self._target[f"reach_{side}"] = pose.length - rest - CRUTCH_LIFT_M
-        else:
-            w = _smooth((t - swing_end) / (CRUTCH_MOVE_S - swing_end))
-            self._target[f"shoulder_{side}"] = pose.shoulder
-            self._target[f"reach_{side}"] = (
-                pose.length - rest - CRUTCH_LIFT_M + w * (CRUTCH_LIFT_M + CRUTCH_PRELOAD_M)
-            )
-            if w > 0.3 and s.crutch_force[side] > CRUTCH_CONTACT_N:
-                c.planted = True
-                c.tip = s.tip[side]
+        """Targets of the crutch the pilot is moving, ``t`` s into the move."""
+        names = _NAMES[side]
+        self._target[names.shoulder], self._target[names.reach] = moving_crutch_targets(
+            self._geo, self.crutches[side], s, side, t
+        )
 
     # -- phases ------------------------------------------------------------------------------
 
@@ -421,7 +314,7 @@ class GaitController:
                     # Never back: a CoM already past the lean point stays where it is.
                     self._begin_shift(s, max(st[0] + LEAN_M, s.com[0]), st[1])
             else:
-                w = _smooth((t - CRUTCH_MOVE_S) / COM_SHIFT_S)
+                w = smooth((t - CRUTCH_MOVE_S) / COM_SHIFT_S)
                 p0, p1 = plan.pelvis_start, plan.pelvis_end
                 pelvis = (p0[0] + w * (p1[0] - p0[0]), p0[1] + w * (p1[1] - p0[1]))
                 self._double_support(s, pelvis)
@@ -435,7 +328,7 @@ class GaitController:
                     self.phase, t = Phase.SWING, 0.0
         elif self.phase == Phase.SWING:
             target = plan.swing_path.at(t)
-            w = _smooth(t / SWING_S)
+            w = smooth(t / SWING_S)
             p0 = plan.pelvis_end
             pelvis = (
                 p0[0] + w * SWING_ADVANCE * max(plan.goal.g_m, 0.0),
@@ -452,7 +345,7 @@ class GaitController:
                 self._begin_shift(s, front_x, top_z)
                 self.phase, t = Phase.TRANSITION, 0.0
         else:
-            w = _smooth(t / TRANSITION_S)
+            w = smooth(t / TRANSITION_S)
             p0, p1 = plan.pelvis_start, plan.pelvis_end
             pelvis = (p0[0] + w * (p1[0] - p0[0]), p0[1] + w * (p1[1] - p0[1]))
             self._double_support(s, pelvis)

@@ -19,15 +19,7 @@ import mujoco
 import numpy as np
 
 from exogait.models.checks import finite, integer_at_least, non_negative
-from exogait.models.controller import (
-    CONTROL_PERIOD_STEPS,
-    SWING_S,
-    GaitController,
-    Phase,
-    Sensors,
-    StepPlan,
-    read_sensors,
-)
+from exogait.models.controller import CONTROL_PERIOD_STEPS, SWING_S, GaitController, Phase, StepPlan
 from exogait.models.cost import (
     CostForm,
     CostWeights,
@@ -39,6 +31,7 @@ from exogait.models.gait import DOCUMENTED_GAIT, SwingGoal, fixed_step_goal, swi
 from exogait.models.heha import HEHA, SIDES, build
 from exogait.models.ik import crutch_ik, leg_ik
 from exogait.models.patient import Patient, Terrain
+from exogait.models.sensing import Sensors, read_sensors
 
 MAX_PITCH_DEG = 45.0
 MAX_ROLL_DEG = 30.0
