@@ -322,7 +322,7 @@ def test_weights_are_capped_as_the_api_caps_them(command: str) -> None:
 
 
 def test_json_output_never_holds_nan_or_infinity() -> None:
-    from exogait.server.cli import json_text
+    from exogait.server.cli.common import json_text
 
     text = json_text({"a": math.nan, "b": [1.0, -math.inf, {"c": math.inf}], "d": 2.5})
     assert strict_json(text) == {"a": None, "b": [1.0, None, {"c": None}], "d": 2.5}

@@ -1,0 +1,218 @@
+"""``exogait episode``: walk one episode by physics, or the same gait under crutch jitter
+several times (``--runs``: how often it walks all N steps)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from exogait.models import gait
+from exogait.models.jitter import MAX_RUNS, JitterCheck
+from exogait.models.limits import (
+    MAX_CRUTCH_JITTER_M,
+    MAX_EPISODE_STEPS,
+    MAX_FIXED_STEP_M,
+    MAX_SEED,
+)
+from exogait.models.patient import Patient
+from exogait.server.cli.common import (
+    KT_LIMITS,
+    PatientHeightOption,
+    PatientMassOption,
+    SlopeOption,
+    WeightsOption,
+    WorkersOption,
+    check_kt,
+    check_workers,
+    fail,
+    fail_on,
+    given,
+    interruptible,
+    json_text,
+    parse_weights,
+    within,
+)
+from exogait.sessions.stamp import science_stamp
+
+if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
+    from exogait.models.episode import EpisodeResult
+
+
+def episode(
+    ctx: typer.Context,
+    k: Annotated[
+        float, typer.Option("--k", help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")
+    ] = gait.DOCUMENTED_GAIT[0],
+    t: Annotated[
+        float,
+        typer.Option("--t", help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}."),
+    ] = gait.DOCUMENTED_GAIT[1],
+    slope: SlopeOption = 12.0,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps N of the episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 6,
+    fixed_step: Annotated[
+        float | None,
+        typer.Option(
+            "--fixed-step",
+            help=f"Walk the baseline instead: a fixed step length g, metres, up to "
+            f"{MAX_FIXED_STEP_M} (takes no --k, --t).",
+        ),
+    ] = None,
+    patient_mass: PatientMassOption = 75.0,
+    patient_height: PatientHeightOption = 1.75,
+    weights: WeightsOption = None,
+    paper_cost: Annotated[
+        bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")
+    ] = False,
+    seed: Annotated[
+        int,
+        typer.Option(
+            "--seed",
+            help=f"Seed of the crutch-placement jitter (needs --crutch-jitter), 0-{MAX_SEED}.",
+        ),
+    ] = 0,
+    crutch_jitter: Annotated[
+        float,
+        typer.Option(
+            "--crutch-jitter",
+            help=f"Pilot's crutch placement jitter, m (SD), up to {MAX_CRUTCH_JITTER_M}.",
+        ),
+    ] = 0.0,
+    runs: Annotated[
+        int,
+        typer.Option(
+            "--runs",
+            help=f"Walk the gait this many times, 1-{MAX_RUNS}, with the jitter seeded --seed, "
+            "--seed + 1, ... (needs --crutch-jitter): how often it walks all N steps.",
+        ),
+    ] = 1,
+    workers: WorkersOption = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print every metric as JSON.")] = False,
+    with_motion: Annotated[
+        bool, typer.Option("--with-motion", help="With --json: include the recorded motion.")
+    ] = False,
+) -> None:
+    """Walk one episode by physics; print its metrics and cost.
+
+    Per step and for the episode, with the cost of eq. (7). With --runs, the same gait under
+    crutch jitter several times: a line per run and how many walked all N steps. An option
+    that would change nothing is an error: --k or --t with --fixed-step, --with-motion without
+    --json, --seed without --crutch-jitter, --runs without --crutch-jitter, --workers without
+    --runs.
+    """
+    if fixed_step is not None:
+        for option in ("k", "t"):
+            if given(ctx, option):
+                fail(f"--{option}: a --fixed-step episode has no k or t; give one or the other")
+    if with_motion and not as_json:
+        fail("--with-motion: the motion is printed only with --json")
+    if given(ctx, "seed") and crutch_jitter == 0.0:
+        fail("--seed: it seeds the crutch-placement jitter, which is off without --crutch-jitter")
+    within("--runs", runs, 1, MAX_RUNS)
+    if given(ctx, "runs") and crutch_jitter == 0.0:  # given at all, as --seed (even 1)
+        fail("--runs: without --crutch-jitter every run walks the same episode")
+    if runs > 1 and with_motion:
+        fail("--with-motion: the motion is printed for a single run only, not with --runs")
+    if workers is not None and runs == 1:
+        fail("--workers: one episode walks on one core; give --runs to walk several")
+    check_workers(workers)
+    check_kt(k, t)
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
+    if fixed_step is not None:
+        within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
+    within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
+    within("--seed", seed, 0, MAX_SEED)
+    from exogait.models.episode import EpisodeSpec, run_episode
+
+    try:
+        spec = EpisodeSpec(
+            k=k,
+            t=t,
+            slope_deg=slope,
+            n_steps=steps,
+            fixed_step_m=fixed_step,
+            patient=Patient(mass_kg=patient_mass, height_m=patient_height),
+            weights=parse_weights(weights),
+            cost_form="paper" if paper_cost else "normalised",
+            seed=seed,
+            crutch_jitter_m=crutch_jitter,
+            record=with_motion,
+        )
+        check = JitterCheck(spec, runs, crutch_jitter, seed) if runs > 1 else None
+    except ValueError as exc:
+        fail_on(exc)
+    if check is not None:
+        walk_runs(check, workers, as_json)
+        return
+    result = run_episode(spec)
+    if as_json:
+        out = {**result.metrics(), "stamp": science_stamp()}
+        if with_motion and result.motion is not None:
+            out["motion"] = {
+                "t": result.motion.t.tolist(),
+                "qpos": result.motion.qpos.tolist(),
+                "phase": result.motion.phase.tolist(),
+                "step": result.motion.step.tolist(),
+            }
+        typer.echo(json_text(out))
+    else:
+        print_episode(result)
+
+
+def print_episode(result: EpisodeResult) -> None:
+    """A readable per-step table and the episode summary."""
+    spec = result.spec
+    typer.echo(
+        f"{'step':>4} {'leg':>3} {'stable':>6} {'crutch N':>9} {'%BW':>5} {'Vp deg2':>8} "
+        f"{'Zcom m':>7} {'g m':>6} {'h m':>6} {'time s':>6}"
+    )
+    for st in result.steps:
+        typer.echo(
+            f"{st.index + 1:>4} {st.swing_side:>3} {'yes' if st.stable else 'NO':>6} "
+            f"{st.crutch_load_n:>9.1f} {100 * st.crutch_load_bw:>5.1f} "
+            f"{st.pitch_variance_deg2:>8.2f} {st.z_com_m:>7.3f} {st.g_m:>6.3f} {st.h_m:>6.3f} "
+            f"{st.duration_s:>6.2f}"
+        )
+    typer.echo(
+        f"stable steps m = {result.m}/{spec.n_steps}   cost R = {result.cost:.4f} "
+        f"({spec.cost_form})   trunk advance {result.trunk_advance_m:.2f} m"
+    )
+    if result.fall:
+        typer.echo(f"stopped: {result.fall} at t = {result.fall_time_s:.2f} s")
+
+
+def walk_runs(check: JitterCheck, workers: int | None, as_json: bool) -> None:
+    """``exogait episode --runs``: the runs of ``check``, a line each (or JSON), and how many
+    walked all N steps."""
+    import sys
+
+    from exogait.models.jitter import walk_check
+    from exogait.sessions.runner import EpisodePool, default_workers
+
+    spec, runs = check.base, check.runs
+    if workers is None:  # no more workers than runs
+        workers = min(runs, default_workers())
+    with interruptible(lambda: "no result"), EpisodePool(workers) as pool:
+        if not as_json and sys.stderr.isatty():
+            typer.echo(f"walking {runs} runs on {pool.workers} worker(s)...", err=True)
+        outcome = walk_check(check, pool.walk)
+    runs_walked = list(zip(check.seeds, outcome.results, strict=True))
+    if as_json:
+        payload = {
+            "runs": [{"seed": seed, **r.metrics()} for seed, r in runs_walked],
+            "n_runs": runs,
+            "crutch_jitter_m": check.jitter_m,
+            "walked_all_steps": outcome.walked_all_steps,
+            "stamp": science_stamp(),
+        }
+        typer.echo(json_text(payload))
+        return
+    typer.echo(f"{'seed':>10} {'m':>6} {'cost R':>8} {'crutch N':>9} {'advance m':>9}  stopped by")
+    for seed, r in runs_walked:
+        typer.echo(
+            f"{seed:>10} {f'{r.m}/{spec.n_steps}':>6} {r.cost:>8.4f} "
+            f"{r.mean_crutch_load_n:>9.1f} {r.trunk_advance_m:>9.2f}  {r.fall or '-'}"
+        )
+    typer.echo(outcome.summary())

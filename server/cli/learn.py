@@ -1,0 +1,251 @@
+"""``exogait learn``: learn [k, t] by PI^2 over episodes, the paper's Table 1, with its
+history as a table, as JSON or as a CSV."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from exogait.models.limits import (
+    MAX_EPISODE_STEPS,
+    MAX_LAMBDA,
+    MAX_SEED,
+    MAX_SIGMA,
+    MAX_UPDATES,
+    ROLLOUTS_RANGE,
+)
+from exogait.models.patient import Patient
+from exogait.server.cli.common import (
+    KT_LIMITS,
+    PatientHeightOption,
+    PatientMassOption,
+    SlopeOption,
+    WeightsOption,
+    WorkersOption,
+    cannot_write,
+    check_output,
+    check_workers,
+    fail,
+    fail_on,
+    interruptible,
+    json_text,
+    parse_weights,
+    within,
+)
+from exogait.server.outputs import replacing
+from exogait.sessions.stamp import science_stamp
+
+if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that run it
+    from exogait.models.learning import Learner, LearnSpec
+    from exogait.sessions.runner import EpisodePool, UpdateEvent
+
+HISTORY_COLUMNS = (
+    "update",
+    "k",
+    "t",
+    "cost",
+    "stable_steps",
+    "crutch_load_n",
+    "pitch_variance_deg2",
+    "step_length_m",
+    "k_next",
+    "t_next",
+)
+"""The columns of ``--out``: a row per update."""
+
+
+def parse_pair(option: str, text: str) -> tuple[float, float]:
+    """Two comma-separated numbers, e.g. ``--sigma 0.25,0.09``."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        fail(f"{option}: expected two numbers like 0.25,0.09, got {text!r}")
+    if len(values) != 2:
+        fail(f"{option}: expected two numbers like 0.25,0.09, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def learn(
+    k0: Annotated[float, typer.Option("--k0", help=f"Starting k, in {KT_LIMITS[0]}.")],
+    t0: Annotated[float, typer.Option("--t0", help=f"Starting t, metres, in {KT_LIMITS[1]}.")],
+    slope: SlopeOption = 12.0,
+    steps: Annotated[
+        int, typer.Option("--steps", help=f"Steps N per episode, 1-{MAX_EPISODE_STEPS}.")
+    ] = 6,
+    rollouts: Annotated[
+        int,
+        typer.Option(
+            "--rollouts", help=f"Rollouts K per update, {ROLLOUTS_RANGE[0]}-{ROLLOUTS_RANGE[1]}."
+        ),
+    ] = 5,
+    updates: Annotated[int, typer.Option("--updates", help=f"Most updates, 1-{MAX_UPDATES}.")] = 20,
+    sigma: Annotated[
+        str,
+        typer.Option(
+            "--sigma",
+            help=f"Exploration SD for k,t, each 0-{MAX_SIGMA:g}, not both 0 (decays 0.85 per "
+            "update once a gait walks a step).",
+        ),
+    ] = "0.25,0.09",
+    lam: Annotated[
+        float,
+        typer.Option(
+            "--lambda", help=f"PI^2 temperature of eq. (10), above 0 and up to {MAX_LAMBDA:g}."
+        ),
+    ] = 0.1,
+    weights: WeightsOption = None,
+    patient_mass: PatientMassOption = 75.0,
+    patient_height: PatientHeightOption = 1.75,
+    seed: Annotated[
+        int, typer.Option("--seed", help=f"Seed of the PI^2 exploration, 0-{MAX_SEED}.")
+    ] = 0,
+    workers: WorkersOption = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the full history as JSON.")
+    ] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="Write the history as CSV.")] = None,
+) -> None:
+    """Learn [k, t] by PI^2 over episodes (the paper's Table 1).
+
+    Prints the evaluation episode of every update and the result, the best evaluated gait.
+    """
+    from exogait.models.learning import LearnSpec
+    from exogait.sessions.runner import EpisodePool
+
+    within("--steps", steps, 1, MAX_EPISODE_STEPS)
+    within("--rollouts", rollouts, *ROLLOUTS_RANGE)
+    within("--updates", updates, 1, MAX_UPDATES)
+    sigmas = parse_pair("--sigma", sigma)
+    for value in sigmas:
+        within("--sigma", value, 0.0, MAX_SIGMA, note=" (each of k and t)")
+    within("--lambda", lam, 0.0, MAX_LAMBDA, low_open=True)
+    within("--seed", seed, 0, MAX_SEED)
+    check_workers(workers)
+    try:
+        spec = LearnSpec(
+            k0=k0,
+            t0=t0,
+            slope_deg=slope,
+            n_steps=steps,
+            n_rollouts=rollouts,
+            n_updates=updates,
+            sigma=sigmas,
+            lam=lam,
+            weights=parse_weights(weights),
+            patient=Patient(mass_kg=patient_mass, height_m=patient_height),
+            seed=seed,
+        )
+        pool = EpisodePool(workers)
+    except ValueError as exc:
+        fail_on(exc)
+    if out is not None:
+        check_output("--out", out)
+    learner = run_job(spec, pool, updates, as_json, out)
+    rows = history_rows(learner)
+    # The results go to stdout first: should the CSV fail after all (a disk filled up during
+    # the job), the job is not lost with it.
+    if as_json:
+        payload = {
+            "spec": spec.to_dict(),
+            "stop_reason": learner.stop_reason,
+            "theta": learner.result.theta,
+            "result_update": learner.result.index,
+            "history": [u.to_dict() for u in learner.history],
+            "stamp": science_stamp(),
+        }
+        typer.echo(json_text(payload))
+    else:
+        print_history(learner, rows, steps)
+    if out is not None:
+        write_history(out, rows)
+
+
+def run_job(
+    spec: LearnSpec, pool: EpisodePool, updates: int, as_json: bool, out: Path | None
+) -> Learner:
+    """The learning job on ``pool``, with a progress bar at a terminal (else a line per
+    update on stderr, unless ``as_json``); Ctrl-C says how far it got and that ``out`` was
+    not written."""
+    import sys
+
+    from exogait.sessions.runner import LearningJob
+
+    show_bar = sys.stderr.isatty() and not as_json
+    done = [0]  # evaluated updates, for the message of an interrupted job
+    with (
+        interruptible(
+            lambda: (
+                f"after {done[0]} evaluated update(s), no result"
+                + ("" if out is None else f"; {out} not written")
+            )
+        ),
+        pool,
+        typer.progressbar(
+            length=updates + 1, label="PI^2 updates", file=sys.stderr, hidden=not show_bar
+        ) as bar,
+    ):
+
+        def progress(event: UpdateEvent) -> None:
+            done[0] = event.index + 1
+            bar.update(1)
+            if not show_bar and not as_json:
+                typer.echo(
+                    f"update {event.index:>2}: k={event.theta[0]:.3f} t={event.theta[1]:.3f}"
+                    f" cost={event.cost:.4f} m={event.m}/{event.n_steps}"
+                    f" elapsed {event.elapsed_s:.0f} s",
+                    err=True,
+                )
+
+        return LearningJob(spec, pool, on_update=progress).run()
+
+
+def history_rows(learner: Learner) -> list[tuple[object, ...]]:
+    """One row per update: the evaluated theta and the paper's Fig. 6 quantities."""
+    rows = []
+    for u in learner.history:
+        ev = u.evaluation
+        nxt = u.theta_next or (None, None)
+        rows.append(
+            (
+                u.index,
+                *u.theta,
+                ev.cost,
+                ev.m,
+                ev.crutch_load_n,
+                ev.pitch_variance_deg2,
+                ev.step_length_m,
+                *nxt,
+            )
+        )
+    return rows
+
+
+def print_history(learner: Learner, rows: list[tuple[object, ...]], steps: int) -> None:
+    """A readable table of a learning job's updates and its result."""
+    best = learner.result
+    typer.echo(f"{'update':>6} {'k':>7} {'t':>7} {'cost':>8} {'m':>3} {'crutch N':>9} {'g m':>6}")
+    for r in rows:
+        load = "-" if r[5] is None else f"{r[5]:.1f}"
+        g = "-" if r[7] is None else f"{r[7]:.3f}"
+        typer.echo(f"{r[0]:>6} {r[1]:>7.3f} {r[2]:>7.3f} {r[3]:>8.4f} {r[4]:>3} {load:>9} {g:>6}")
+    typer.echo(
+        f"stopped: {learner.stop_reason} after {len(learner.history) - 1} updates; "
+        f"learned [k, t] = [{best.theta[0]:.3f}, {best.theta[1]:.3f}] (update {best.index}, "
+        f"the best evaluated), m = {best.evaluation.m}/{steps}, cost {best.evaluation.cost:.4f}"
+    )
+
+
+def write_history(out: Path, rows: list[tuple[object, ...]]) -> None:
+    """``--out``: the history as CSV, replacing the file whole (or leaving it as it was)."""
+    import csv
+
+    try:
+        with replacing(out, newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(HISTORY_COLUMNS)
+            writer.writerows(rows)
+    except OSError as exc:
+        cannot_write("--out", out, exc)
