@@ -1,11 +1,9 @@
 """One episode: the HEHA walks N steps up the slope; per-step metrics, falls, the cost of eq. (7).
 
-A fall is physics, never scripted (the brief's "stable step"): the trunk pitches or rolls past
-a limit, the pelvis sinks below a height limit, a body other than a foot or a crutch tip
-touches the ground, or the simulation diverges. A step is stable when it completes with no
-fall, the swing foot lands ahead of the stance foot (a step up the slope, not back down it)
-and within ``LANDING_TOLERANCE_M`` of its goal, and both feet are down at its end. The
-episode stops at the first step that is not stable; m is the number of stable steps before it.
+``run_episode`` walks an ``EpisodeSpec`` by physics: the HEHA stands on the slope, settles,
+then the gait controller takes the steps while every control tick is checked for a fall and
+measured. What ends an episode (falls, and steps that are not stable) is ``falls.py``; what
+it produced (per-step metrics, the motion, the cost) is ``episode_result.py``.
 """
 
 from __future__ import annotations
@@ -20,27 +18,21 @@ import numpy as np
 
 from exogait.models.checks import finite, integer_at_least, non_negative
 from exogait.models.controller import CONTROL_PERIOD_STEPS, SWING_S, GaitController, Phase, StepPlan
-from exogait.models.cost import (
-    CostForm,
-    CostWeights,
-    StepCostInput,
-    stable_steps,
-    step_costs,
+from exogait.models.cost import CostForm, CostWeights, StepCostInput, stable_steps, step_costs
+from exogait.models.episode_result import EpisodeResult, Motion, StepMetrics
+from exogait.models.falls import (
+    MID_SWING,
+    GroundContacts,
+    fall_criterion,
+    landing_shortfall,
+    step_failure,
 )
 from exogait.models.gait import DOCUMENTED_GAIT, SwingGoal, fixed_step_goal, swing_goal
 from exogait.models.heha import HEHA, SIDES, build
 from exogait.models.ik import crutch_ik, leg_ik
 from exogait.models.patient import Patient, Terrain
-from exogait.models.sensing import Sensors, read_sensors
+from exogait.models.sensing import read_sensors
 
-MAX_PITCH_DEG = 45.0
-MAX_ROLL_DEG = 30.0
-MIN_PELVIS_HEIGHT_FRACTION = 0.6
-"""Pelvis above the ground beneath it, as a fraction of leg length, below which it is a fall."""
-LANDING_TOLERANCE_M = 0.05
-MID_SWING = (0.25, 0.75)
-"""Mid-swing as fractions of the swing: the toe may drag at toe-off and the heel strikes at the
-end, but a foot that touches the ground between these scuffs."""
 SETTLE_S = 0.6
 RECORD_EVERY_TICKS = 2
 """Record the motion every 2 control ticks (50 Hz) unless a spec asks otherwise."""
@@ -74,99 +66,6 @@ class EpisodeSpec:
         integer_at_least("seed", self.seed, 0)
         non_negative("crutch_jitter_m", self.crutch_jitter_m)
         integer_at_least("record_every_ticks", self.record_every_ticks, 1)
-
-
-@dataclass(frozen=True)
-class StepMetrics:
-    """Per-step metrics (Sect. 3): r_i of eq. (8), Vp, the goal, and how the step ended.
-
-    ``lean_m`` is how far the CoM was ahead of the stance ankle at swing start (NaN if the
-    swing never started): in single support the crutches hold the moment of that lean.
-    """
-
-    index: int
-    swing_side: str
-    stable: bool
-    crutch_load_n: float
-    crutch_load_bw: float
-    pitch_variance_deg2: float
-    z_com_m: float
-    lean_m: float
-    g_m: float
-    h_m: float
-    duration_s: float
-    landing_error_m: float
-    shortfall_m: float
-    swing_ground_contact_s: float
-    failure: str | None = None
-
-
-@dataclass(frozen=True)
-class Motion:
-    """The recorded motion for playback, per frame: time (s), qpos (n, nq), phase, step index,
-    crutch normal forces (n, 2) right and left (N), and the whole-body CoM (n, 3) (m)."""
-
-    t: np.ndarray
-    qpos: np.ndarray
-    phase: np.ndarray
-    step: np.ndarray
-    crutch_force: np.ndarray
-    com: np.ndarray
-
-
-@dataclass(frozen=True)
-class EpisodeResult:
-    """What an episode produced."""
-
-    spec: EpisodeSpec
-    steps: list[StepMetrics]
-    m: int
-    cost: float
-    step_costs: np.ndarray
-    fall: str | None
-    fall_time_s: float | None
-    body_mass_kg: float
-    trunk_advance_m: float
-    sim_time_s: float
-    motion: Motion | None
-    swing_paths: list[np.ndarray]
-
-    @property
-    def mean_crutch_load_n(self) -> float:
-        """Mean of r_i over the stable steps (N); NaN when no step was stable."""
-        loads = [s.crutch_load_n for s in self.steps if s.stable]
-        return float(np.mean(loads)) if loads else float("nan")
-
-    @property
-    def mean_pitch_variance_deg2(self) -> float:
-        """Mean of Vp over the stable steps (deg^2); NaN when no step was stable."""
-        values = [s.pitch_variance_deg2 for s in self.steps if s.stable]
-        return float(np.mean(values)) if values else float("nan")
-
-    def metrics(self) -> dict[str, object]:
-        """The episode's metrics as plain numbers (no motion), for JSON and storage."""
-
-        def number(x: float) -> float | None:
-            return None if not math.isfinite(x) else float(x)
-
-        return {
-            "n_steps": self.spec.n_steps,
-            "m": self.m,
-            "cost": self.cost,
-            "cost_form": self.spec.cost_form,
-            "step_costs": [float(c) for c in self.step_costs],
-            "fall": self.fall,
-            "fall_time_s": self.fall_time_s,
-            "body_mass_kg": self.body_mass_kg,
-            "mean_crutch_load_n": number(self.mean_crutch_load_n),
-            "mean_pitch_variance_deg2": number(self.mean_pitch_variance_deg2),
-            "trunk_advance_m": self.trunk_advance_m,
-            "sim_time_s": self.sim_time_s,
-            "steps": [
-                {key: (number(v) if isinstance(v, float) else v) for key, v in vars(st).items()}
-                for st in self.steps
-            ],
-        }
 
 
 @lru_cache(maxsize=16)
@@ -217,67 +116,6 @@ def standing_pose(heha: HEHA, data: mujoco.MjData) -> tuple[float, float]:
     return pelvis
 
 
-def landing_shortfall(foot_x: float, stance_x: float, goal_x: float) -> float:
-    """How far (m) the swing foot ended from the nearest acceptable landing.
-
-    Acceptable is within ``LANDING_TOLERANCE_M`` of the goal and ahead of the stance foot; a
-    goal behind the stance foot leaves only "just ahead of the stance foot". Zero for a foot
-    in that zone. The cost uses it to grade a failed step (``cost.step_costs``).
-    """
-    low = max(goal_x - LANDING_TOLERANCE_M, stance_x)
-    high = max(goal_x + LANDING_TOLERANCE_M, low)
-    if low <= foot_x <= high and foot_x > stance_x:
-        return 0.0
-    return float(min(abs(foot_x - low), abs(foot_x - high)))
-
-
-class _Contacts:
-    """Which robot geoms touch the ground at one instant."""
-
-    def __init__(self, heha: HEHA) -> None:
-        self.ground = heha.ground_geom
-        self.foot = heha.foot_geoms
-        self.allowed = set(heha.foot_geoms.values()) | set(heha.tip_geoms.values())
-
-    def read(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[set[int], str | None]:
-        """Geoms in ground contact, and the name of a body that must not touch, if any."""
-        touching: set[int] = set()
-        ground = self.ground
-        for g1, g2 in data.contact.geom[: data.ncon].tolist():
-            if g1 == ground:
-                touching.add(g2)
-            elif g2 == ground:
-                touching.add(g1)
-        if touching <= self.allowed:
-            return touching, None
-        for g in touching:
-            if g not in self.allowed:
-                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
-                return touching, f"ground contact by {name}"
-        return touching, None
-
-
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
-
-
-def _fall_criterion(heha: HEHA, data: mujoco.MjData, s: Sensors, bad_contact: str | None):
-    """The first fall criterion that fires, or None."""
-    # A sum is NaN or infinite whenever one of its terms is: one cheap test for all of qpos
-    # and qvel (a Python sum of the lists: NumPy's reductions cost more on arrays this small).
-    if not math.isfinite(sum(data.qpos.tolist()) + sum(data.qvel.tolist())):
-        return "simulation diverged"
-    if data.warning.number[_BADQACC] > 0:
-        return "simulation diverged"
-    if abs(math.degrees(s.pitch)) > MAX_PITCH_DEG:
-        return f"trunk pitch beyond {MAX_PITCH_DEG:g} deg"
-    if abs(math.degrees(s.roll)) > MAX_ROLL_DEG:
-        return f"trunk roll beyond {MAX_ROLL_DEG:g} deg"
-    height = s.pelvis[1] - heha.ground_height(s.pelvis[0])
-    if height < MIN_PELVIS_HEIGHT_FRACTION * heha.geometry.leg_length:
-        return "pelvis too low"
-    return bad_contact
-
-
 def run_episode(
     spec: EpisodeSpec, on_tick: Callable[[mujoco.MjData], None] | None = None
 ) -> EpisodeResult:
@@ -296,7 +134,7 @@ def run_episode(
         crutch_jitter_m=spec.crutch_jitter_m,
         rng=np.random.default_rng(spec.seed),
     )
-    contacts = _Contacts(heha)
+    contacts = GroundContacts(heha)
     body_mass = heha.total_mass_kg
     weight_n = body_mass * GRAVITY
 
@@ -362,7 +200,7 @@ def run_episode(
                 frames_step.append(index)
                 frames_force.append((s.crutch_force["r"], s.crutch_force["l"]))
                 frames_com.append(data.sensordata[com_adr : com_adr + 3].copy())
-            fall = _fall_criterion(heha, data, s, bad_contact)
+            fall = fall_criterion(heha, data, s, bad_contact)
             if fall is not None:
                 fall_time = float(data.time) - t0
                 break
@@ -379,12 +217,7 @@ def run_episode(
             landing_error = abs(foot_x - plan.goal_xz[0])
             # Contacts flicker at rest; a foot is down if it touched in the last 0.1 s.
             feet_down = all(data.time - last_touch[side] <= 0.1 for side in SIDES)
-            if foot_x <= stance_x:
-                failure = "swing foot landed behind the stance foot: no step up the slope"
-            elif landing_error > LANDING_TOLERANCE_M:
-                failure = f"swing foot landed {100 * landing_error:.1f} cm from its goal"
-            elif not feet_down:
-                failure = "support not re-established"
+            failure = step_failure(foot_x, stance_x, landing_error, feet_down)
         shortfall = (
             0.0
             if failure is None

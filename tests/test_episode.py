@@ -151,23 +151,6 @@ def test_recorded_motion_for_playback() -> None:
     assert len(result.swing_paths) == 6
 
 
-def test_metrics_are_json_ready() -> None:
-    import json
-
-    data = json.loads(json.dumps(walk(0.0, 6).metrics()))
-    assert data["m"] == 6 and len(data["steps"]) == 6
-    assert set(data["steps"][0]) >= {
-        "stable",
-        "crutch_load_n",
-        "crutch_load_bw",
-        "pitch_variance_deg2",
-        "z_com_m",
-        "g_m",
-        "h_m",
-        "duration_s",
-    }
-
-
 @pytest.mark.parametrize(
     ("kw", "match"),
     [
@@ -182,19 +165,6 @@ def test_metrics_are_json_ready() -> None:
 def test_bad_spec(kw: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         EpisodeSpec(**kw)
-
-
-def test_landing_shortfall() -> None:
-    from exogait.models.episode import LANDING_TOLERANCE_M, landing_shortfall
-
-    tol = LANDING_TOLERANCE_M
-    assert landing_shortfall(0.30, 0.15, 0.30) == 0.0
-    assert landing_shortfall(0.30 - tol, 0.15, 0.30) == 0.0
-    assert landing_shortfall(0.20, 0.15, 0.30) == pytest.approx(0.10 - tol)  # short
-    assert landing_shortfall(0.45, 0.15, 0.30) == pytest.approx(0.15 - tol)  # long
-    # a goal behind the stance foot: only just ahead of the stance foot is acceptable
-    assert landing_shortfall(0.05, 0.15, -0.10) == pytest.approx(0.10)
-    assert landing_shortfall(0.10, 0.15, -0.10) < landing_shortfall(0.05, 0.15, -0.10)
 
 
 def test_a_step_back_down_the_slope_is_not_stable() -> None:

@@ -1,0 +1,111 @@
+"""What an episode produced: per-step metrics (r_i of eq. 8, Vp), the motion, the cost of eq. (7).
+
+The metrics are those of Sect. 3 and Table 3: r_i, the mean crutch normal force of step i
+(N, and as a fraction of body weight), and Vp, the variance of the trunk pitch over the step
+(deg^2); the means over the stable steps are the episode's. ``metrics()`` gives them all as
+plain numbers for JSON and storage.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from exogait.models.episode import EpisodeSpec
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Per-step metrics (Sect. 3): r_i of eq. (8), Vp, the goal, and how the step ended.
+
+    ``lean_m`` is how far the CoM was ahead of the stance ankle at swing start (NaN if the
+    swing never started): in single support the crutches hold the moment of that lean.
+    """
+
+    index: int
+    swing_side: str
+    stable: bool
+    crutch_load_n: float
+    crutch_load_bw: float
+    pitch_variance_deg2: float
+    z_com_m: float
+    lean_m: float
+    g_m: float
+    h_m: float
+    duration_s: float
+    landing_error_m: float
+    shortfall_m: float
+    swing_ground_contact_s: float
+    failure: str | None = None
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The recorded motion for playback, per frame: time (s), qpos (n, nq), phase, step index,
+    crutch normal forces (n, 2) right and left (N), and the whole-body CoM (n, 3) (m)."""
+
+    t: np.ndarray
+    qpos: np.ndarray
+    phase: np.ndarray
+    step: np.ndarray
+    crutch_force: np.ndarray
+    com: np.ndarray
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """What an episode produced."""
+
+    spec: EpisodeSpec
+    steps: list[StepMetrics]
+    m: int
+    cost: float
+    step_costs: np.ndarray
+    fall: str | None
+    fall_time_s: float | None
+    body_mass_kg: float
+    trunk_advance_m: float
+    sim_time_s: float
+    motion: Motion | None
+    swing_paths: list[np.ndarray]
+
+    @property
+    def mean_crutch_load_n(self) -> float:
+        """Mean of r_i over the stable steps (N); NaN when no step was stable."""
+        loads = [s.crutch_load_n for s in self.steps if s.stable]
+        return float(np.mean(loads)) if loads else float("nan")
+
+    @property
+    def mean_pitch_variance_deg2(self) -> float:
+        """Mean of Vp over the stable steps (deg^2); NaN when no step was stable."""
+        values = [s.pitch_variance_deg2 for s in self.steps if s.stable]
+        return float(np.mean(values)) if values else float("nan")
+
+    def metrics(self) -> dict[str, object]:
+        """The episode's metrics as plain numbers (no motion), for JSON and storage."""
+
+        def number(x: float) -> float | None:
+            return None if not math.isfinite(x) else float(x)
+
+        return {
+            "n_steps": self.spec.n_steps,
+            "m": self.m,
+            "cost": self.cost,
+            "cost_form": self.spec.cost_form,
+            "step_costs": [float(c) for c in self.step_costs],
+            "fall": self.fall,
+            "fall_time_s": self.fall_time_s,
+            "body_mass_kg": self.body_mass_kg,
+            "mean_crutch_load_n": number(self.mean_crutch_load_n),
+            "mean_pitch_variance_deg2": number(self.mean_pitch_variance_deg2),
+            "trunk_advance_m": self.trunk_advance_m,
+            "sim_time_s": self.sim_time_s,
+            "steps": [
+                {key: (number(v) if isinstance(v, float) else v) for key, v in vars(st).items()}
+                for st in self.steps
+            ],
+        }
