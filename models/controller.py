@@ -49,7 +49,8 @@ from exogait.models.crutch_pilot import (
 )
 from exogait.models.dmp import DMP, DMPTrajectory
 from exogait.models.gait import SwingGoal, demo_swing_trajectory
-from exogait.models.heha import HEHA, SIDES
+from exogait.models.heha import HEHA
+from exogait.models.heha_geometry import SIDES
 from exogait.models.ik import leg_ik
 from exogait.models.sensing import Sensors
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from exogait.models.heha import REACH_KP, Geometry
+from exogait.models.heha_actuators import REACH_KP
+from exogait.models.heha_geometry import Geometry
 from exogait.models.ik import crutch_ik
 from exogait.models.sensing import Sensors
 

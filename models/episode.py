@@ -28,7 +28,8 @@ from exogait.models.falls import (
     step_failure,
 )
 from exogait.models.gait import DOCUMENTED_GAIT, SwingGoal, fixed_step_goal, swing_goal
-from exogait.models.heha import HEHA, SIDES, build
+from exogait.models.heha import HEHA, build
+from exogait.models.heha_geometry import SIDES
 from exogait.models.ik import crutch_ik, leg_ik
 from exogait.models.patient import Patient, Terrain
 from exogait.models.sensing import read_sensors

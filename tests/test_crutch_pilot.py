@@ -13,7 +13,8 @@ from exogait.models.crutch_pilot import (
     planted_crutch_targets,
     smooth,
 )
-from exogait.models.heha import REACH_KP, geometry_of
+from exogait.models.heha_actuators import REACH_KP
+from exogait.models.heha_geometry import geometry_of
 from exogait.models.ik import crutch_ik
 from exogait.models.patient import Patient
 from exogait.models.sensing import Sensors

@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from exogait.models.heha import build, geometry_of, to_xml
+from exogait.models.heha import build, to_xml
 from exogait.models.patient import Exoskeleton, Patient, Terrain
 
 
@@ -32,33 +32,6 @@ def test_joints_actuators_and_sensors() -> None:
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
 
-def test_segments_follow_winter_and_overrides() -> None:
-    geo = geometry_of(Patient(height_m=1.80))
-    assert geo.thigh == pytest.approx(0.245 * 1.80)
-    assert geo.shank == pytest.approx(0.246 * 1.80)
-    geo = geometry_of(Patient(height_m=1.80, thigh_length_m=0.40, shank_length_m=0.42))
-    assert (geo.thigh, geo.shank) == (0.40, 0.42)
-
-
-def test_head_arms_and_trunk_centre_of_mass_is_winters() -> None:
-    """Winter's head-arms-trunk (HAT) centre of mass lies 0.626 of the hip-to-shoulder
-    distance up from the hip. Our trunk (torso, head, neck) and arms are separate bodies with
-    their own table values: together, arms hanging, they must land there. (An earlier model
-    read 0.626 down from the shoulder: this CoM was 14 cm too low, the whole HEHA's 6 cm.)"""
-    light = Exoskeleton(pelvis_kg=1e-6, crutch_kg=1e-6)  # the patient's own masses only
-    heha = build(Patient(), Terrain(0.0), light)
-    m = heha.model
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)  # qpos0: standing, arms hanging (shoulders at 0)
-    assert d.qpos[heha.qpos_adr["shoulder_r"]] == 0.0
-    hat = [heha.body["trunk"], heha.body["arm_r"], heha.body["arm_l"]]
-    com_z = np.average(d.xipos[hat, 2], weights=m.body_mass[hat])
-    hip_z = d.xpos[heha.body["trunk"], 2]
-    fraction = (com_z - hip_z) / heha.geometry.shoulder_z
-    assert fraction == pytest.approx(0.626, abs=0.02)
-    assert m.body_mass[hat].sum() == pytest.approx(0.678 * 75.0, rel=1e-6)
-
-
 def test_ground_is_the_slope() -> None:
     heha = build(Patient(), Terrain(12.0))
     normal = np.zeros(9)
@@ -74,28 +47,3 @@ def test_xml_round_trips_into_mujoco() -> None:
     model = mujoco.MjModel.from_xml_string(xml)
     assert model.nq == 17 and model.nu == 8
     assert float(np.sum(model.body_mass)) == pytest.approx(80 + Exoskeleton().total_kg)
-
-
-@pytest.mark.parametrize(
-    ("make", "match"),
-    [
-        (lambda: Patient(mass_kg=20), "mass_kg"),
-        (lambda: Patient(height_m=2.5), "height_m"),
-        (lambda: Patient(mass_kg=float("nan")), "mass_kg"),
-        (lambda: Patient(thigh_length_m=0.05), "thigh_length_m"),
-        (lambda: Terrain(slope_deg=21), "slope_deg"),
-        (lambda: Terrain(slope_deg=-1), "slope_deg"),
-    ],
-)
-def test_bad_patient_or_terrain(make, match: str) -> None:
-    with pytest.raises(ValueError, match=match):
-        make()
-
-
-def test_bounds_are_exact_and_messages_do_not_round_a_value_into_range() -> None:
-    # 0.35 x 1.4 m is 0.48999999999999994 in floating point; the limit reads 0.49 and is 0.49
-    assert Patient(height_m=1.4, thigh_length_m=0.49).thigh_m == 0.49
-    with pytest.raises(ValueError, match=r"^slope_deg must be in \[0, 20\], got 20.0000001$"):
-        Terrain(slope_deg=20.0000001)
-    with pytest.raises(ValueError, match=r"^thigh_length_m must be in \[0.21, 0.49\], got 0.4901$"):
-        Patient(height_m=1.4, thigh_length_m=0.4901)

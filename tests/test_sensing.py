@@ -6,7 +6,7 @@ import mujoco
 import pytest
 
 from exogait.models.episode import heha_for, standing_pose
-from exogait.models.heha import SIDES
+from exogait.models.heha_geometry import SIDES
 from exogait.models.patient import Patient
 from exogait.models.sensing import read_sensors, trunk_pitch_roll
 
