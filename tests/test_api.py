@@ -21,7 +21,7 @@ from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
-from exogait.server import schemas
+from exogait.server.api import schemas
 from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
