@@ -13,14 +13,17 @@ import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Annotated, NoReturn, TypeVar
 
 import typer
 
 from exogait.models.cost import CostWeights
 from exogait.models.limits import MAX_WEIGHT
-from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
+from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG, Terrain
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
+
+if TYPE_CHECKING:  # pydantic and the simulation (MuJoCo) load with the commands that run
+    from exogait.sessions.requests import Weights
 
 T = TypeVar("T")
 
@@ -116,6 +119,22 @@ def check_workers(workers: int | None, option: str = "--workers") -> None:
 def parse_weights(text: str | None) -> CostWeights:
     """``--weights w1,w2,w3`` (1/3 each when not given); a ValueError names w1, w2 or w3."""
     return CostWeights() if text is None else CostWeights.parse(text)
+
+
+def request_weights(text: str | None) -> Weights:
+    """``--weights`` as the request's weights of ``exogait.sessions.requests``. Parsed and
+    checked by the science first, whose errors name w1, w2 or w3 (the model's would name a
+    field of a JSON body), so that the model never refuses them."""
+    from exogait.sessions.requests import Weights
+
+    weights = parse_weights(text)
+    return Weights(w1=weights.w1, w2=weights.w2, w3=weights.w3)
+
+
+def check_slope(slope_deg: float) -> None:
+    """--slope as the terrain takes it (a ValueError names ``slope_deg``, for ``fail_on``):
+    checked before a request model, whose error would be worded for the API."""
+    Terrain(slope_deg=slope_deg)
 
 
 def cannot_write(option: str, path: Path, exc: OSError) -> NoReturn:

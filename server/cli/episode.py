@@ -24,13 +24,14 @@ from exogait.server.cli.common import (
     WeightsOption,
     WorkersOption,
     check_kt,
+    check_slope,
     check_workers,
     fail,
     fail_on,
     given,
     interruptible,
     json_text,
-    parse_weights,
+    request_weights,
     within,
 )
 from exogait.sessions.stamp import science_stamp
@@ -124,21 +125,28 @@ def episode(
         within("--fixed-step", fixed_step, 0.0, MAX_FIXED_STEP_M, low_open=True)
     within("--crutch-jitter", crutch_jitter, 0.0, MAX_CRUTCH_JITTER_M)
     within("--seed", seed, 0, MAX_SEED)
-    from exogait.models.episode import EpisodeSpec, run_episode
+    from exogait.models.episode import run_episode
+    from exogait.sessions.requests import EpisodeParams, episode_spec
 
     try:
-        spec = EpisodeSpec(
+        # What the request model bounds and the checks above do not, checked first in the
+        # science's words and order (the patient, the weights, the slope): the model's errors
+        # are worded for the API. (Its bound on --steps, MAX_VIEWED_STEPS, is the live view's;
+        # the CLI's, above, is the API's lower one.)
+        patient = Patient(mass_kg=patient_mass, height_m=patient_height)
+        weight_params = request_weights(weights)
+        check_slope(slope)
+        params = EpisodeParams(
             k=k,
             t=t,
             slope_deg=slope,
             n_steps=steps,
             fixed_step_m=fixed_step,
-            patient=Patient(mass_kg=patient_mass, height_m=patient_height),
-            weights=parse_weights(weights),
+            weights=weight_params,
             cost_form="paper" if paper_cost else "normalised",
-            seed=seed,
-            crutch_jitter_m=crutch_jitter,
-            record=with_motion,
+        )
+        spec = episode_spec(
+            params, patient, seed=seed, crutch_jitter_m=crutch_jitter, record=with_motion
         )
         check = JitterCheck(spec, runs, crutch_jitter, seed) if runs > 1 else None
     except ValueError as exc:

@@ -3,6 +3,7 @@ history as a table, as JSON or as a CSV."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -17,6 +18,7 @@ from exogait.models.limits import (
     ROLLOUTS_RANGE,
 )
 from exogait.models.patient import Patient
+from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.server.cli.common import (
     KT_LIMITS,
     PatientHeightOption,
@@ -26,12 +28,13 @@ from exogait.server.cli.common import (
     WorkersOption,
     cannot_write,
     check_output,
+    check_slope,
     check_workers,
     fail,
     fail_on,
     interruptible,
     json_text,
-    parse_weights,
+    request_weights,
     within,
 )
 from exogait.server.outputs import replacing
@@ -66,6 +69,23 @@ def parse_pair(option: str, text: str) -> tuple[float, float]:
     if len(values) != 2:
         fail(f"{option}: expected two numbers like 0.25,0.09, got {text!r}")
     return values  # type: ignore[return-value]
+
+
+def check_start(k0: float, t0: float, sigma: tuple[float, float]) -> None:
+    """--k0, --t0 and --sigma as the science's learning job checks them, in its words and
+    its order: finite starts, some exploration, starts within the PI^2 limits. (Each --sigma
+    value is within its range already.)"""
+    for option, value in (("--k0", k0), ("--t0", t0)):
+        if not math.isfinite(value):
+            fail(f"{option} must be finite, got {value}")
+    if max(sigma) == 0.0:  # PI^2 would try theta alone, update after update
+        fail(f"--sigma must not be all zero (no exploration), got {sigma}")
+    for option, value, low, high in (
+        ("--k0", k0, DEFAULT_KT_LOW[0], DEFAULT_KT_HIGH[0]),
+        ("--t0", t0, DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1]),
+    ):
+        if not low <= value <= high:
+            fail(f"{option} must be within the bounds [{low}, {high}], got {value}")
 
 
 def learn(
@@ -112,7 +132,7 @@ def learn(
 
     Prints the evaluation episode of every update and the result, the best evaluated gait.
     """
-    from exogait.models.learning import LearnSpec
+    from exogait.sessions.requests import LearnParams, learn_spec
     from exogait.sessions.runner import EpisodePool
 
     within("--steps", steps, 1, MAX_EPISODE_STEPS)
@@ -125,19 +145,26 @@ def learn(
     within("--seed", seed, 0, MAX_SEED)
     check_workers(workers)
     try:
-        spec = LearnSpec(
+        # What the request model bounds and the checks above do not, checked first in the
+        # science's words and order (the weights, the patient, the start and --sigma, the
+        # slope): the model's errors are worded for the API.
+        weight_params = request_weights(weights)
+        patient = Patient(mass_kg=patient_mass, height_m=patient_height)
+        check_start(k0, t0, sigmas)
+        check_slope(slope)
+        params = LearnParams(
             k0=k0,
             t0=t0,
             slope_deg=slope,
             n_steps=steps,
             n_rollouts=rollouts,
             n_updates=updates,
-            sigma=sigmas,
+            sigma=list(sigmas),
             lam=lam,
-            weights=parse_weights(weights),
-            patient=Patient(mass_kg=patient_mass, height_m=patient_height),
+            weights=weight_params,
             seed=seed,
         )
+        spec = learn_spec(params, patient)
         pool = EpisodePool(workers)
     except ValueError as exc:
         fail_on(exc)
