@@ -92,7 +92,8 @@ def listen(host: str, port: int, live_port: int | None) -> list[socket.socket]:
 
 
 def close_all(sockets: list[socket.socket]) -> None:
-    """Let the ports go."""
+    """Let the ports go: a refusal leaves none listening, even in a process that goes on (a
+    test's)."""
     for sock in sockets:
         sock.close()
 
@@ -174,13 +175,16 @@ def serve(
         fail(f"{given_as(ctx, 'queue_size', '--queue-size')} must be >= 1, got {queue_size}")
     check_live_port(live_port, port, no_live)
     sockets = listen(host, port, live_port)
-    lease = on_database(db, lambda: ServerLease(db))
+    lease: ServerLease | None = None
     try:
+        lease = on_database(db, lambda: ServerLease(db))
         before = on_database(db, lambda: schema_revision(db))
         database = open_db(db, upgrade=not no_upgrade)  # the lease held: no other server uses it
         no_users = on_database(db, lambda: not user_store.list_users(database))
     except BaseException:  # (fail() raises): a database that cannot be opened keeps no lock
-        lease.release()
+        if lease is not None:
+            lease.release()
+        close_all(sockets)
         raise
     url = database.url
     database.close()
