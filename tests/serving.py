@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -38,6 +39,16 @@ def add_user(db_url: str, name: str, role: str) -> str:
         return create_user(database, name, role)[1]
     finally:
         database.close()
+
+
+def copy_sqlite(template: Path, path: Path) -> str:
+    """A copy at ``path`` of a migrated SQLite file (conftest's ``sqlite_template``: one file,
+    no -wal), its owner's alone as one ``open_database`` makes; its URL. ``open_database`` on
+    it then migrates nothing: a few milliseconds, not a third of a second."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with open(fd, "wb") as out, open(template, "rb") as source:
+        shutil.copyfileobj(source, out)
+    return f"sqlite:///{path}"
 
 
 @dataclass

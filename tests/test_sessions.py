@@ -130,6 +130,72 @@ def test_migrations_create_all_tables_and_are_idempotent(db_url: str) -> None:
         engine.dispose()
 
 
+def _schema_of(url: str) -> dict:
+    """What a database holds, as compared below: every table's columns, keys, indexes and
+    constraints, and its rows' count (the revision's, for alembic_version)."""
+    engine = dbmod.make_engine(url)
+    try:
+        with engine.connect() as connection:
+            look = inspect(connection)
+            held = {}
+            for table in sorted(look.get_table_names()):
+                columns = [
+                    (c["name"], str(c["type"]), c["nullable"], str(c.get("default")))
+                    for c in look.get_columns(table)
+                ]
+                held[table] = {
+                    "columns": columns,
+                    "primary key": look.get_pk_constraint(table)["constrained_columns"],
+                    "foreign keys": sorted(
+                        (fk["constrained_columns"], fk["referred_table"], fk["referred_columns"])
+                        for fk in look.get_foreign_keys(table)
+                    ),
+                    "indexes": sorted(
+                        (ix["name"], ix["column_names"], ix["unique"])
+                        for ix in look.get_indexes(table)
+                    ),
+                    "unique": sorted(
+                        (uc["name"], uc["column_names"])
+                        for uc in look.get_unique_constraints(table)
+                    ),
+                    "checks": sorted(
+                        (ck["name"], ck["sqltext"]) for ck in look.get_check_constraints(table)
+                    ),
+                    "rows": connection.scalar(text(f"SELECT count(*) FROM {table}")),
+                }
+            held["revision"] = dbmod._revision(connection)
+            return held
+    finally:
+        engine.dispose()
+
+
+def test_the_migrated_template_is_what_migrate_gives_an_empty_database(
+    migrated_db_url: str, request: pytest.FixtureRequest, tmp_path: Path
+) -> None:
+    """conftest's ``migrated_db_url`` (and so ``db``) copies one database migrated per test
+    session: a file copy for SQLite, the migration's statements replayed into a new schema for
+    PostgreSQL. The copy must be what ``migrate`` makes of an empty database, and its own."""
+    if make_url(migrated_db_url).get_backend_name() == "sqlite":
+        fresh = f"sqlite:///{tmp_path / 'fresh.sqlite3'}"
+        path = Path(make_url(migrated_db_url).database)
+        assert stat.S_IMODE(path.stat().st_mode) == 0o600  # as open_database makes one
+        assert not Path(f"{path}-wal").exists()  # the whole database is in the file copied
+    else:
+        fresh = request.getfixturevalue("postgres_url")
+    migrate(fresh)
+    copied = _schema_of(migrated_db_url)
+    assert copied == _schema_of(fresh)
+    assert set(copied) == TABLES | {"alembic_version", "revision"}
+    assert copied["revision"] == dbmod.HEAD_REVISION
+    with dbmod.open_database(migrated_db_url) as db:  # nothing to migrate; a working database
+        with db.engine.connect() as connection:
+            assert compare_metadata(MigrationContext.configure(connection), Base.metadata) == []
+            if db.dialect == "sqlite":
+                assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        alice, _ = users.create_user(db, "alice", "clinician")
+        assert alice.id == 1 and new_patient(db, alice).id == 1  # its own sequences, from 1
+
+
 def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str) -> None:
     """Rows made before stamps keep none (NULL); the downgrade goes back to 0001 cleanly."""
     from alembic import command
@@ -169,6 +235,7 @@ def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str)
         engine.dispose()
 
 
+@pytest.mark.slow  # a second Python process, exogait imported: seconds
 def test_servers_starting_together_migrate_once(db_url: str) -> None:
     code = "import sys; from exogait.sessions import migrate; migrate(sys.argv[1])"
     other = subprocess.Popen(
@@ -1041,6 +1108,7 @@ os.kill(os.getpid(), signal.SIGKILL)  # dies the moment create_patient has retur
 """
 
 
+@pytest.mark.slow  # a second Python process, exogait imported: seconds
 def test_another_process_sees_committed_data_and_a_killed_one_loses_none(db: Database) -> None:
     alice, _, _ = three_users(db)
     new_patient(db, alice, "A-1")  # this process keeps its pooled connections open
@@ -1154,6 +1222,7 @@ def test_postgresql_frees_the_lease_of_a_dead_host_within_about_a_minute(
         lease.release()
 
 
+@pytest.mark.slow  # waits out the lease's 3 s check
 def test_a_postgresql_lease_whose_session_ends_is_taken_again_or_reported_lost(
     postgres_url: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -4,6 +4,8 @@ can be made and by nice 19 where not.
 
 A module of its own: lowering reaches every chromium this process started, so it must not run
 beside test_web.py's shared browser (pytest finishes one module's fixtures before the next).
+Nor beside other busy tests (``make test`` runs the browser tests on one process): a browser in
+the idle CPU group gets no CPU at all while every core is taken, and waits as long as they are.
 """
 
 from __future__ import annotations
@@ -86,6 +88,8 @@ def _processes() -> tuple[list[int], list[int]]:
     return browsers, others
 
 
+@pytest.mark.slow
+@pytest.mark.browser
 def test_nice_lowering_reaches_every_browser_process_and_spares_this_one(
     browser: Browser,
 ) -> None:
@@ -108,6 +112,8 @@ def test_nice_lowering_reaches_every_browser_process_and_spares_this_one(
     assert _autogroup_text(os.getpid()) == own_group
 
 
+@pytest.mark.slow
+@pytest.mark.browser
 def test_idle_group_takes_every_browser_process_only_and_is_removed() -> None:
     if os.geteuid() != 0:
         pytest.skip("an idle CPU group needs root (the bench then uses nice 19, tested above)")
