@@ -113,6 +113,7 @@ def test_episode_options_that_change_something_are_taken() -> None:
     assert out.exit_code == 0, out.stderr
 
 
+@pytest.mark.slow  # nine episodes of six steps
 def test_episode_runs_walk_the_gait_once_per_jitter_seed_and_count_the_whole_walks() -> None:
     """``--runs`` is the single episode of each seed, walked on two workers; the count is of
     the runs that walked all N steps. (This learned gait, [1.894, 0.038] on 12 degrees, sits

@@ -81,6 +81,7 @@ def test_learn_errors_are_worded_as_the_cli_words_them(args: list[str], message:
     assert out.exit_code == 2 and out.stderr.startswith(f"error: {message}"), out.stderr
 
 
+@pytest.mark.slow  # a real process, and a learning job until its first update
 def test_an_interrupted_learn_says_how_far_it_got_and_writes_nothing(tmp_path: Path) -> None:
     """A real process: Ctrl-C reaches the command and its workers as a signal."""
     out = tmp_path / "history.csv"
