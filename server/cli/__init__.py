@@ -11,13 +11,9 @@ from typing import Annotated
 
 import typer
 
-from exogait.server.cli import bench, db, users
-from exogait.server.cli.episode import episode
-from exogait.server.cli.goal import goal
-from exogait.server.cli.learn import learn
-from exogait.server.cli.model import model
-from exogait.server.cli.reproduce import reproduce
-from exogait.server.cli.serve import serve
+# The modules, not their commands: a command imported here would hide its module of the same
+# name (exogait.server.cli.serve would be the function).
+from exogait.server.cli import bench, db, episode, goal, learn, model, reproduce, serve, users
 from exogait.sessions.stamp import VERSION
 
 app = typer.Typer(
@@ -48,8 +44,12 @@ def root(
 
 
 # `exogait --help` lists the commands in this order, then the groups in theirs.
-for command in (goal, model, episode, learn, serve, reproduce):
-    app.command()(command)
+app.command()(goal.goal)
+app.command()(model.model)
+app.command()(episode.episode)
+app.command()(learn.learn)
+app.command()(serve.serve)
+app.command()(reproduce.reproduce)
 app.add_typer(bench.app, name="bench")
 app.add_typer(users.app, name="users")
 app.add_typer(db.app, name="db")
