@@ -16,7 +16,8 @@ def test_source_root_holds_the_layer_folders() -> None:
 def test_source_commit_names_a_commit_or_says_why_not() -> None:
     commit = provenance.source_commit()
     assert re.fullmatch(
-        r"[0-9a-f]{40}( \(with uncommitted changes in models, sessions, web, server\))?"
+        r"[0-9a-f]{40}( \(with uncommitted changes in models, sessions, web, server\)"
+        r"| \(whether the layer folders had uncommitted changes is unknown\))?"
         r"|unknown \(not a git checkout\)",
         commit,
     ), commit
@@ -31,3 +32,19 @@ def test_stamp_lines_in_order() -> None:
     assert lines["command"] == "`exogait reproduce --quick`"
     assert lines["mode"].startswith("quick")
     assert lines["wall time"] == "12 s on 2 worker process(es)"
+
+
+def test_a_status_that_fails_is_not_taken_for_a_clean_tree(monkeypatch) -> None:
+    """``git status`` timing out on a loaded machine said nothing about the folders; the
+    report said the commit alone, as if they were clean."""
+    answers = {"rev-parse": "a" * 40, "status": None}
+    monkeypatch.setattr(provenance, "_git", lambda *args: answers[args[0]])
+    assert provenance.source_commit() == "a" * 40 + (
+        " (whether the layer folders had uncommitted changes is unknown)"
+    )
+    answers["status"] = ""
+    assert provenance.source_commit() == "a" * 40
+    answers["status"] = " M models/dmp.py"
+    assert provenance.source_commit().endswith(
+        "(with uncommitted changes in models, sessions, web, server)"
+    )

@@ -38,8 +38,12 @@ def source_commit() -> str:
     commit = _git("rev-parse", "HEAD")
     if not commit:
         return "unknown (not a git checkout)"
-    # The package's own files, untracked ones included: they are the code that ran.
+    # The package's own files, untracked ones included: they are the code that ran. A
+    # status that failed (or timed out on a loaded machine) says nothing about them: it is
+    # not taken for a clean tree.
     dirty = _git("status", "--porcelain", "--", *SOURCE_FOLDERS)
+    if dirty is None:
+        return commit + " (whether the layer folders had uncommitted changes is unknown)"
     return commit + (f" (with uncommitted changes in {', '.join(SOURCE_FOLDERS)})" if dirty else "")
 
 
