@@ -10,8 +10,8 @@ streamed is also saved. Subscribers get the events, ending with ``None``: in a t
 (``subscribe_async``), which holds no thread while it waits. When the server stops
 (``stop``), the running job ends after its update in progress and it and every queued job
 become ``interrupted``, ready to resume. The end of a job that the database cannot take
-then (it is down, or went away) is kept and written when it is back, retried every
-``RECORD_RETRY_S``: a cancel taken, or a job's last result, is not lost to an outage.
+then (it is down, or went away) is kept and written when it is back (``job_ends.py``): a
+cancel taken, or a job's last result, is not lost to an outage.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import Any, Literal, Protocol
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.learning import LearnSpec
 from exogait.sessions.errors import DATABASE_UNAVAILABLE, Conflict
+from exogait.sessions.job_ends import KeptEnds
 from exogait.sessions.job_events import (
     STOPPING,
     JobEnd,
@@ -42,8 +43,6 @@ from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob, UpdateE
 log = logging.getLogger("exogait.jobs")
 
 DEFAULT_QUEUE_SIZE = 8
-RECORD_RETRY_S = 2.0
-"""Seconds between attempts to record a job's end while the database cannot be reached."""
 CancelOutcome = Literal["cancelled", "requested"]
 """What ``JobQueue.cancel`` did: ended a waiting job, or asked the running one to stop."""
 
@@ -100,9 +99,7 @@ class JobQueue:
         self._lock = threading.Lock()
         self._listeners: list[Callable[[int], None]] = []
         self._stopping = False
-        self._unrecorded: dict[int, JobEnd] = {}  # ends the database could not take yet
-        self._recorder: threading.Thread | None = None
-        self._closed = threading.Event()
+        self.ends = KeptEnds(store)
         self._thread = threading.Thread(target=self._work, name="exogait-jobs", daemon=True)
         self._thread.start()
 
@@ -170,12 +167,12 @@ class JobQueue:
         """
         with self._lock:
             entry = self._entries.get(job_id)
-            kept = self._unrecorded.get(job_id) if entry is None else None
+            kept = self.ends.kept(job_id) if entry is None else None
             if entry is None and kept is None:
                 return None
         if kept is not None:  # it ended while the database was away: record that first
             try:
-                self._record(job_id, kept)
+                self.ends.record(job_id, kept)
             except DATABASE_UNAVAILABLE:
                 raise
             except Exception:  # refused: the database holds another end, the caller reads it
@@ -276,77 +273,7 @@ class JobQueue:
         self._pending.put(None)
         self._thread.join(timeout=60)
         self._pool.close()
-        self._closed.set()
-        if self._recorder is not None:
-            self._recorder.join(timeout=10)
-        self._record_kept()
-        if self._unrecorded:
-            log.error(
-                "the database did not take the end of jobs %s; the next start marks them "
-                "interrupted",
-                sorted(self._unrecorded),
-            )
-
-    def forget_unrecorded(self) -> None:
-        """Write no kept end any more: another server serves the database now and has taken
-        these jobs for dead (``interrupted``); a late write would overwrite its own."""
-        with self._lock:
-            forgotten, self._unrecorded = sorted(self._unrecorded), {}
-        if forgotten:
-            log.error("the ends of jobs %s are not recorded: another server took them", forgotten)
-
-    # -- job ends the database could not take --------------------------------------------------
-
-    def _record(self, job_id: int, end: JobEnd) -> None:
-        """Record a job's end. If the database cannot be reached, keep the end (retried
-        every ``RECORD_RETRY_S``) and re-raise; an end it refuses (``Conflict``: someone
-        else ended the job) is dropped and re-raised."""
-        retried = self._unrecorded.get(job_id) is end  # (a dict read: atomic)
-        if not retried:  # said once, not at every retry of an outage
-            log.info("job %s %s%s", job_id, end.status, f": {end.error}" if end.error else "")
-        try:
-            self.store.finished(job_id, end.status, end.result, end.error)
-            if retried:
-                log.info("job %s: its end (%s) is recorded now", job_id, end.status)
-        except DATABASE_UNAVAILABLE:
-            with self._lock:
-                self._unrecorded[job_id] = end
-                if self._recorder is None and not self._closed.is_set():
-                    self._recorder = threading.Thread(
-                        target=self._record_later, name="exogait-job-ends", daemon=True
-                    )
-                    self._recorder.start()
-            raise
-        except Exception:
-            self._drop_kept(job_id, end)
-            raise
-        self._drop_kept(job_id, end)
-
-    def _drop_kept(self, job_id: int, end: JobEnd) -> None:
-        with self._lock:
-            if self._unrecorded.get(job_id) is end:
-                del self._unrecorded[job_id]
-
-    def _record_kept(self) -> bool:
-        """Try every kept end once; whether the database took them all."""
-        with self._lock:
-            kept = list(self._unrecorded.items())
-        for job_id, end in kept:
-            try:
-                self._record(job_id, end)
-            except DATABASE_UNAVAILABLE:
-                return False
-            except Exception:
-                log.exception("the database refused the end of job %s", job_id)
-        return True
-
-    def _record_later(self) -> None:
-        while not self._closed.wait(RECORD_RETRY_S):
-            if self._record_kept():
-                with self._lock:
-                    if not self._unrecorded:
-                        self._recorder = None
-                        return
+        self.ends.close()
 
     # -- the worker --------------------------------------------------------------------------
 
@@ -382,7 +309,7 @@ class JobQueue:
         if end.error is not None:
             event["error"] = end.error
         try:
-            self._record(entry.job_id, end)
+            self.ends.record(entry.job_id, end)
         except DATABASE_UNAVAILABLE:
             log.warning(
                 "the database is unreachable: job %s ended %s, recorded when it is back",

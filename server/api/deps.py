@@ -79,7 +79,7 @@ class State:
         log.error("%s; this server runs no more learning jobs until it is restarted", message)
         self.lease_lost = message
         self.jobs.stop()
-        self.jobs.forget_unrecorded()
+        self.jobs.ends.forget()
 
     def stopping(self) -> None:
         """The server was asked to stop: end the running job after its update in progress

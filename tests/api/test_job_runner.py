@@ -18,8 +18,9 @@ from exogait.sessions import Database, open_database
 from exogait.sessions import jobs as job_store
 from exogait.sessions import users as user_store
 from exogait.sessions.errors import DATABASE_UNAVAILABLE
+from exogait.sessions.job_ends import RECORD_RETRY_S
 from exogait.sessions.job_events import DATABASE_FAILED, DatabaseJobStore
-from exogait.sessions.queue import RECORD_RETRY_S, JobQueue
+from exogait.sessions.queue import JobQueue
 from exogait.sessions.runner import WORKER_DIED
 
 from .helpers import children_of
@@ -126,7 +127,7 @@ def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(
         assert got[-1]["error"] == DATABASE_FAILED
         time.sleep(2.5 * RECORD_RETRY_S)  # retried meanwhile, in vain
         own_postgres.unblock()
-        until(lambda: queue._recorder is None, 30, "the kept ends were not all written")
+        until(lambda: not queue.ends.retrying, 30, "the kept ends were not all written")
         said = [r.getMessage() for r in caplog.records if r.name == "exogait.jobs"]
         for job, status in ((running.id, "failed"), (waiting.id, "cancelled")):
             ends = [m for m in said if m.startswith(f"job {job} {status}")]
