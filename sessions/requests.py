@@ -1,6 +1,6 @@
 """One path from a request to a spec: what a clinician asks to walk or to learn, in pydantic.
 
-The REST API's bodies (``server.schemas``) extend these models; the CLI and the live view fill
+The REST API's bodies (``server.api.schemas``) extend these models; the CLI and the live view fill
 them from their options and controls. Each turns into the science's spec through one function
 here: ``episode_spec`` (an ``EpisodeSpec``), ``learn_spec`` (a ``LearnSpec``), ``cost_weights``
 (the ``CostWeights`` of eq. (7)). Bounds follow the science layer: slopes 0-20 degrees, [k, t]

@@ -31,7 +31,7 @@ def test_episode_table_and_json() -> None:
         (["--weights", "1,1"], "--weights"),
         (["--weights", "-1,1,1"], "--weights"),
         (["--weights", "101,1,1"], "--weights"),
-        # The API's bounds (server/schemas.py), from models/limits.py and pi2.py:
+        # The API's bounds (server/api/schemas.py), from models/limits.py and pi2.py:
         (["--steps", "100000"], "--steps"),
         (["--steps", "13"], "--steps"),
         (["--fixed-step", "5"], "--fixed-step"),

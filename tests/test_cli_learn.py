@@ -35,7 +35,7 @@ def learn_args(args: list[str]) -> list[str]:
         (["--t0", "0.9"], "--t0"),
         (["--workers", "0"], "--workers"),
         (["--workers", "1000"], "--workers"),
-        # The API's bounds (server/schemas.py), from models/limits.py:
+        # The API's bounds (server/api/schemas.py), from models/limits.py:
         (["--updates", "51"], "--updates"),
         (["--rollouts", "11"], "--rollouts"),
         (["--steps", "13"], "--steps"),

@@ -1,5 +1,5 @@
 """``exogait serve``: the options it refuses, from the command line or the environment, before
-it touches the database. (A real server's tests: test_api.py, test_web.py, tests/api/.)"""
+it touches the database. (A real server's tests: tests/api/test_serve_process.py, test_web.py.)"""
 
 from __future__ import annotations
 
