@@ -17,15 +17,14 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Browser, sync_playwright
 
-from exogait.server.bench.web import (
-    CHROMIUM,
-    CHROMIUM_ARGS,
+from exogait.server.bench.browsers import (
     LOWEST_PRIORITY,
     _autogroup,
     _descendants,
     idle_cpu_group,
     lower_browser_priority,
 )
+from exogait.server.bench.web import CHROMIUM, CHROMIUM_ARGS
 
 
 def _is_chromium(pid: int) -> bool:
@@ -154,7 +153,8 @@ def test_no_idle_group_outside_a_cgroup_hierarchy(
     plain.mkdir()
     lookalike.mkdir()
     (lookalike / "cgroup.procs").write_text("")  # but no cpu.idle made by a kernel
-    monkeypatch.setattr("exogait.server.bench.web.CPU_CGROUP_ROOTS", (str(plain), str(lookalike)))
+    roots = (str(plain), str(lookalike))
+    monkeypatch.setattr("exogait.server.bench.browsers.CPU_CGROUP_ROOTS", roots)
     with idle_cpu_group() as group:
         assert group is None
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["cgroup.procs", "lookalike", "plain"]
