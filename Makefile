@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: serve test lint browser install install-test clean
+.PHONY: serve test test-fast coverage lint browser install install-test clean
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "exogait needs Python >= 3.11 (set PYTHON=...)")'
@@ -46,8 +46,33 @@ browser:
 	    echo "the browser tests need Debian's chromium: sudo apt-get install chromium"; exit 1; \
 	  fi; }
 
+# Every test, on one process: the browser tests and the tests that time real processes were
+# timed so (on two xdist processes, tests that time playback and runs failed on a busy machine).
+PYTEST := $(BIN)/python -m pytest
 test: lint browser
-	$(BIN)/python -m pytest
+	$(PYTEST)
+
+# The edit-and-check loop: every test but the slow, browser and PostgreSQL ones (pytest markers,
+# pyproject.toml), on TEST_WORKERS processes (pytest-xdist; a module's tests on one, so that a
+# module fixture is made once). `make test` before committing.
+TEST_WORKERS ?= 2
+FAST := not slow and not browser and not postgres
+test-fast: install-test
+	$(PYTEST) -m "$(FAST)" -n $(TEST_WORKERS) --dist loadscope
+
+# Line coverage of models, sessions, web and server over every test (COVERAGE_TESTS for fewer:
+# `make coverage COVERAGE_TESTS='-m "not slow and not browser and not postgres"'`), the
+# `exogait serve` processes and their workers counted too (coverage's patch = subprocess).
+# The folders by path: --cov=exogait would leave out every module no test imports.
+COVERAGE_DIR   := $(VENV)/coverage
+COVERAGE_TESTS ?=
+coverage: install-test browser
+	@mkdir -p $(COVERAGE_DIR)
+	@printf '[run]\npatch =\n    subprocess\n    _exit\nsigterm = true\ndata_file = %s\n' \
+	  "$(abspath $(COVERAGE_DIR))/.coverage" > $(COVERAGE_DIR)/coveragerc
+	$(PYTEST) $(COVERAGE_TESTS) --cov-config=$(COVERAGE_DIR)/coveragerc \
+	  $(foreach layer,models sessions web server,--cov=$(CURDIR)/$(layer)) \
+	  --cov-report=term-missing:skip-covered --cov-report=html:$(COVERAGE_DIR)/html
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache *.egg-info

@@ -40,6 +40,7 @@ from exogait.sessions import (
     audit,
     episodes,
     jobs,
+    landscapes,
     migrate,
     patients,
     profiles,
@@ -1093,6 +1094,25 @@ def test_a_patients_clinician_sees_the_jobs_and_episodes_an_admin_ran_for_them(
     jobs.set_status(db, empty.id, "cancelled")
     with pytest.raises(Conflict, match="cancelled or interrupted with at least one update done"):
         profiles.save_job(db, alice, empty.id)
+
+
+# --- landscapes ---------------------------------------------------------------------------------
+
+
+def test_a_landscape_is_found_by_its_key_stamped_and_kept_once(db: Database) -> None:
+    key, spec = "ab" * 32, {"slope_deg": 12.0, "k": [1.0, 2.0], "t": [0.1, 0.2]}
+    assert landscapes.find_landscape(db, key) is None
+    landscapes.save_landscape(db, key, spec, [[0.5, 1.25], [2.0, 0.1 + 0.2]], [[6, 6], [3, 6]])
+    kept = landscapes.find_landscape(db, key)
+    assert kept is not None and kept.stamp == science_stamp() and kept.spec == spec
+    assert (kept.cost, kept.m) == ([[0.5, 1.25], [2.0, 0.1 + 0.2]], [[6, 6], [3, 6]])
+    landscapes.save_landscape(db, key, spec, [[9.0]], [[1]])  # a racing second save: no error
+    assert landscapes.find_landscape(db, key).cost == kept.cost  # the first one stays
+    with pytest.raises(Invalid, match="64-character hex digest"):
+        landscapes.save_landscape(db, "short", spec, [[0.5]], [[6]])
+    with pytest.raises(Invalid, match="finite"):
+        landscapes.save_landscape(db, "cd" * 32, spec, [[math.nan]], [[6]])
+    assert landscapes.find_landscape(db, "cd" * 32) is None
 
 
 # --- durability ---------------------------------------------------------------------------------
