@@ -104,6 +104,7 @@ def test_crutch_load_is_plausible(slope: float) -> None:
     )
 
 
+@pytest.mark.slow
 def test_crutch_load_against_slope_disagrees_with_the_paper() -> None:
     """The paper's Table 3 has the crutch load rising with the slope; ours falls, and why.
 

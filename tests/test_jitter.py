@@ -9,6 +9,7 @@ from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.jitter import MAX_RUNS, JitterCheck, walk_check
 
 
+@pytest.mark.slow
 def test_a_check_walks_one_jittered_episode_per_seed_and_counts_the_whole_walks() -> None:
     # A learned gait of the README's table on 12 degrees: with 2 mm of jitter some of seeds
     # 3-5 fall and some walk, so the count is not all or nothing.

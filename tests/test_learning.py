@@ -29,6 +29,7 @@ def small_uninterrupted() -> tuple[dict, ...]:
     return tuple(history(LearningJob(SMALL, EpisodePool(1)).run()))
 
 
+@pytest.mark.slow
 def test_worker_count_does_not_change_the_history(pool: EpisodePool) -> None:
     two = history(LearningJob(SMALL, pool).run())
     assert two == list(small_uninterrupted())
@@ -46,6 +47,7 @@ def test_events_per_update(pool: EpisodePool) -> None:
     json.dumps([e.to_dict() for e in events])
 
 
+@pytest.mark.slow
 def test_cancel_within_one_update_then_resume_matches_uninterrupted(pool: EpisodePool) -> None:
     checkpoints: list[dict] = []
     job = LearningJob(SMALL, pool, on_checkpoint=checkpoints.append)
@@ -126,6 +128,7 @@ def paper_runs(pool: EpisodePool) -> dict[tuple[float, float], Learner]:
     return {s: LearningJob(LearnSpec(k0=s[0], t0=s[1]), pool).run() for s in PAPER_STARTS}
 
 
+@pytest.mark.slow
 def test_every_paper_start_learns_a_stable_gait(paper_runs) -> None:
     best = min(
         u.evaluation.cost
@@ -140,11 +143,13 @@ def test_every_paper_start_learns_a_stable_gait(paper_runs) -> None:
         assert final.cost <= 1.05 * best, (start, final.cost, best)
 
 
+@pytest.mark.slow
 def test_learned_step_lengths_agree(paper_runs) -> None:
     lengths = [learner.result.evaluation.step_length_m for learner in paper_runs.values()]
     assert max(lengths) - min(lengths) <= 0.02, lengths
 
 
+@pytest.mark.slow
 def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
     """Only [2, 0.1] walks all 6 steps at the start; the other three starts fall (README)."""
     first = paper_runs[(2.0, 0.1)].history
@@ -155,6 +160,7 @@ def test_crutch_load_falls_from_the_completed_start(paper_runs) -> None:
         assert paper_runs[start].history[0].evaluation.m < 6
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("start", "seed"), [((1.23, -0.2), 1), ((1.23, -0.2), 2), ((1.0, 0.3), 6)])
 def test_falling_starts_learn_to_walk_with_other_seeds(
     pool: EpisodePool, start: tuple[float, float], seed: int

@@ -77,6 +77,7 @@ def table_rows(block: str) -> list[list[str]]:
     return rows
 
 
+@pytest.mark.slow
 def test_quick_run_is_quick_and_reports_progress(run) -> None:
     assert run["wall_s"] < 180
     text = "\n".join(run["messages"])
@@ -84,6 +85,7 @@ def test_quick_run_is_quick_and_reports_progress(run) -> None:
         assert stage in text, stage
 
 
+@pytest.mark.slow
 def test_report_has_every_table(run) -> None:
     text = (run["out"] / rp.REPORT_FILE).read_text()
     for heading in SECTIONS:
@@ -104,6 +106,7 @@ def test_report_has_every_table(run) -> None:
     assert landscape[0][0] == "best grid point"
 
 
+@pytest.mark.slow
 def test_report_is_stamped(run) -> None:
     text = (run["out"] / rp.REPORT_FILE).read_text()
     assert f"**exogait version**: {VERSION}" in text
@@ -114,6 +117,7 @@ def test_report_is_stamped(run) -> None:
     assert run["report"].command == f"exogait reproduce --out {run['out']} --quick --workers 2"
 
 
+@pytest.mark.slow
 def test_every_png_exists_is_a_png_and_is_linked(run) -> None:
     text = (run["out"] / rp.REPORT_FILE).read_text()
     assert set(run["report"].png_paths) == set(rp.PNG_FILES)
@@ -128,6 +132,7 @@ def test_every_png_exists_is_a_png_and_is_linked(run) -> None:
         assert f"]({filename})" in text, filename
 
 
+@pytest.mark.slow
 def test_every_csv_parses_with_the_expected_rows(run) -> None:
     out = run["out"]
     expected_rows = {
@@ -156,6 +161,7 @@ def test_every_csv_parses_with_the_expected_rows(run) -> None:
                     assert math.isfinite(float(value)), (name, key, value)
 
 
+@pytest.mark.slow
 def test_fig6_history_covers_every_update_and_matches_table2(tables) -> None:
     for row in tables["table2"]:
         hist = [r for r in tables["fig6"] if r["case"] == row["case"]]
@@ -175,6 +181,7 @@ def test_fig6_history_covers_every_update_and_matches_table2(tables) -> None:
         assert converge == int(row["updates_to_converge"])
 
 
+@pytest.mark.slow
 def test_fig7_uses_case_1s_learned_gait_and_table3_reuses_case_1_at_12_deg(tables) -> None:
     case1 = next(r for r in tables["table2"] if r["case"] == "1")
     learned = next(r for r in tables["fig7"] if r["kind"] == "learned")
@@ -185,6 +192,7 @@ def test_fig7_uses_case_1s_learned_gait_and_table3_reuses_case_1_at_12_deg(table
     assert int(at12["n_steps"]) == rp.QUICK.compare_steps == int(learned["n_steps"])
 
 
+@pytest.mark.slow
 def test_each_verdict_in_the_report_follows_from_the_csvs(run, tables) -> None:
     text = (run["out"] / rp.REPORT_FILE).read_text()
     rows = table_rows(section(text, "## Verdicts"))
@@ -219,6 +227,7 @@ def test_bad_workers_is_a_value_error_before_any_file(tmp_path: Path, workers) -
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_run_that_fails_leaves_an_earlier_runs_files_as_they_were(tmp_path: Path) -> None:
     """Its files replace the earlier ones only all together, at the end: a run stopped (a
     full disk, Ctrl-C) after its CSVs were written leaves no mix of two runs."""

@@ -8,6 +8,8 @@ from test_reproduce import quick_run
 
 from exogait.server import reproduce as rp
 
+pytestmark = pytest.mark.slow  # every test reads the session's quick run
+
 
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory):

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import pytest
+
 from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.models.jitter import JitterCheck, walk_check
 from exogait.web.panels.checks import check_caption
 
 
+@pytest.mark.slow
 def test_the_jitter_checks_line_says_when_a_gait_is_near_a_fall() -> None:
     def walk(specs: list[EpisodeSpec]) -> list:
         return [run_episode(s) for s in specs]

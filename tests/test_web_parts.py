@@ -149,6 +149,7 @@ class _NoStore:
     def stored_end(self, job_id: int) -> dict: ...
 
 
+@pytest.mark.slow
 def test_landscape_walks_every_cell_on_the_job_runner_and_is_cached() -> None:
     jobs = JobQueue(_NoStore(), workers=1)
     try:
@@ -200,6 +201,7 @@ class _CountingQueue(JobQueue):
         return super().walk(specs)
 
 
+@pytest.mark.slow
 def test_a_landscape_is_kept_in_the_database_for_the_same_science(
     db, monkeypatch: pytest.MonkeyPatch
 ) -> None:

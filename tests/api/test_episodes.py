@@ -3,6 +3,8 @@ back; another clinician's not found."""
 
 from __future__ import annotations
 
+import pytest
+
 from exogait.models.episode import EpisodeSpec, run_episode
 from exogait.sessions.stamp import science_stamp
 
@@ -10,6 +12,7 @@ from .helpers import API, make_patient
 from .in_process import InProcess
 
 
+@pytest.mark.slow
 def test_episode(api: InProcess) -> None:
     c = api.clients
     p = make_patient(c["alice"])

@@ -42,6 +42,7 @@ def test_a_servers_one_worker_is_a_process_of_its_own(db: Database) -> None:
         queue.close()
 
 
+@pytest.mark.slow
 def test_a_job_whose_worker_dies_says_so_in_words_and_the_next_one_runs(db: Database) -> None:
     """A worker killed (as the out-of-memory killer would) fails its job with words a clinician
     can act on, not the executor's; the pool starts fresh workers for the next job."""
@@ -64,6 +65,7 @@ def test_a_job_whose_worker_dies_says_so_in_words_and_the_next_one_runs(db: Data
         queue.close()
 
 
+@pytest.mark.slow
 def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) -> None:
     """Someone else ended the job in the database while it ran: recording its updates and
     then its failure is refused (a Conflict each), and the runner takes the next job."""
@@ -95,6 +97,7 @@ def test_the_runner_outlives_a_job_whose_end_cannot_be_recorded(db: Database) ->
         queue.close()
 
 
+@pytest.mark.slow
 def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(
     own_postgres, caplog: pytest.LogCaptureFixture
 ) -> None:
@@ -150,6 +153,7 @@ def test_job_ends_the_database_cannot_take_are_recorded_when_it_is_back(
         db.close()
 
 
+@pytest.mark.slow
 def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> None:
     user, _ = user_store.create_user(db, "erin", "clinician")
     queue = JobQueue(DatabaseJobStore(db), workers=1)
@@ -176,6 +180,7 @@ def test_a_stream_opened_while_the_server_stops_ends_at_once(db: Database) -> No
     assert job_store.load_job(db, waiting.id).status == "cancelled"  # a cancel stays a cancel
 
 
+@pytest.mark.slow
 def test_a_resume_racing_the_end_of_a_cancel_keeps_its_entry(db: Database) -> None:
     """A job resumed in the moment between its cancel being recorded and its old stream
     ending (another API request) is still held by the queue: cancellable and followable."""

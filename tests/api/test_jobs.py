@@ -72,6 +72,7 @@ def test_job_end_to_end_events_and_profile(
         }
 
 
+@pytest.mark.slow
 def test_jobs_list_pages_and_leaves_histories_out(api: InProcess) -> None:
     c = api.clients
     p = make_patient(c["alice"])
@@ -96,6 +97,7 @@ def test_jobs_list_pages_and_leaves_histories_out(api: InProcess) -> None:
     assert {"type": "null"} in schemas_["JobListed"]["properties"]["history"]["anyOf"]
 
 
+@pytest.mark.slow
 def test_full_queue_answers_429(db_url: str) -> None:
     token = add_user(db_url, "carol", "clinician")
     with in_process(db_url, {"carol": token}, queue_size=1) as api:

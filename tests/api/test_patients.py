@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 
+import pytest
 from serving import EXOGAIT
 
 from .helpers import API, SMALL_JOB, make_patient, wait_for
@@ -88,6 +89,7 @@ def test_patients_list_pages(api: InProcess) -> None:
     assert c["alice"].get(f"{API}/patients", params={"after_id": ids[2]}).json() == []
 
 
+@pytest.mark.slow
 def test_deleting_a_patient_stops_its_learning_jobs(api: InProcess) -> None:
     c = api.clients
     p = make_patient(c["alice"])

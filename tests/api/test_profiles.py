@@ -4,6 +4,8 @@ refused when its gait falls."""
 
 from __future__ import annotations
 
+import pytest
+
 from exogait.models.episode import EpisodeSpec
 from exogait.models.patient import Patient
 from exogait.models.trajectory import gait_cycle
@@ -13,6 +15,7 @@ from .helpers import API, make_patient
 from .in_process import InProcess
 
 
+@pytest.mark.slow
 def test_profiles_are_versioned_and_trajectory(api: InProcess) -> None:
     c = api.clients
     p = make_patient(c["alice"])
