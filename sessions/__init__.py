@@ -9,15 +9,9 @@ change rows only through the functions of ``users``, ``patients``, ``profiles``,
 ``exogait.models`` only, never ``web`` or ``server`` (``make lint`` checks it).
 """
 
-from exogait.sessions.db import (
-    DEFAULT_SQLITE_PATH,
-    ENV_VAR,
-    Database,
-    migrate,
-    open_database,
-    resolve_url,
-)
+from exogait.sessions.db import DEFAULT_SQLITE_PATH, ENV_VAR, Database, resolve_url
 from exogait.sessions.errors import Conflict, Forbidden, Invalid, NotFound, SessionsError
+from exogait.sessions.schema import migrate, open_database
 
 __all__ = [
     "DEFAULT_SQLITE_PATH",

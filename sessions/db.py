@@ -1,4 +1,4 @@
-"""The database: URL resolution, engines, transactions and migrations.
+"""The database: URL resolution, engines, transactions, and the revision its schema is at.
 
 URL (``resolve_url``): the explicit argument, else the environment variable
 ``EXOGAIT_DATABASE_URL``, else the SQLite file ``~/.local/share/exogait/exogait.sqlite3``
@@ -12,18 +12,13 @@ busy timeout; write transactions start with ``BEGIN IMMEDIATE`` so that concurre
 for each other instead of failing. PostgreSQL writes that read before they write lock the
 rows they change (``SELECT ... FOR UPDATE``).
 
-``migrate(url)`` runs the Alembic migrations in ``migrations/`` to head, configured in code
-(no alembic.ini); ``open_database(url)`` migrates and returns a :class:`Database`. An empty
-database is always given the schema; one at an older revision is upgraded only when asked
-(``upgrade=True``, what a server does at start), else ``SchemaOutdated``; one at a revision
-this software does not know (made by a newer exogait) is never touched: ``SchemaNewer``.
+Giving a database the schema and upgrading it: ``schema.py``.
 """
 
 from __future__ import annotations
 
 import os
 import sqlite3
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -41,7 +36,6 @@ ENV_VAR = "EXOGAIT_DATABASE_URL"
 DEFAULT_SQLITE_PATH = Path("~/.local/share/exogait/exogait.sqlite3")
 """The embedded default database, under the user's home (``~`` is expanded when used)."""
 
-MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
 REVISIONS = ("0001", "0002", "0003")
 """The revisions in ``migrations/versions``, oldest first (a test holds them to Alembic's own
 history): ``migrate`` judges a database's revision without loading Alembic, a third of a
@@ -60,33 +54,9 @@ PRIVATE_DIR_MODE = 0o700
 PRIVATE_FILE_MODE = 0o600
 """A SQLite database this module creates, and the default one's directory: the owner's
 alone (patients' data). SQLite gives its -wal and -shm files the database file's mode."""
-_WRITE_OPTION = "exogait_write"
+WRITE_OPTION = "exogait_write"
 UNDEFINED_TABLE = "42P01"
 """PostgreSQL's SQLSTATE for a table that does not exist."""
-_PG_MIGRATION_LOCK = 0x65786F67  # "exog": one migration at a time per PostgreSQL database
-_MIGRATING = threading.Lock()  # Alembic's context is process-global: one migration at a time
-
-
-class SchemaOutdated(Invalid):
-    """The database's schema is older than this software's and was not to be upgraded."""
-
-    def __init__(self, revision: str) -> None:
-        super().__init__(
-            f"the database's schema is at revision {revision}, older than this exogait's "
-            f"{HEAD_REVISION}: it needs an upgrade (back the database up first)"
-        )
-        self.revision = revision
-
-
-class SchemaNewer(Invalid):
-    """The database's schema is at a revision this software does not know: a newer one's."""
-
-    def __init__(self, revision: str) -> None:
-        super().__init__(
-            f"the database's schema is at revision {revision}, which this exogait (schema "
-            f"{HEAD_REVISION}) does not know: it was made by a newer exogait; use that one"
-        )
-        self.revision = revision
 
 
 def resolve_url(url: str | None = None) -> str:
@@ -213,7 +183,7 @@ def _configure_sqlite(engine: Engine) -> None:
 
     @event.listens_for(engine, "begin")
     def _on_begin(connection: Connection) -> None:
-        write = connection.get_execution_options().get(_WRITE_OPTION, False)
+        write = connection.get_execution_options().get(WRITE_OPTION, False)
         connection.exec_driver_sql("BEGIN IMMEDIATE" if write else "BEGIN")
 
 
@@ -271,7 +241,7 @@ class Database:
         """A write transaction, committed when the block ends without an exception."""
         self._check_file()
         with self._schema_kept(), self._sessions() as session, session.begin():
-            session.connection(execution_options={_WRITE_OPTION: True})
+            session.connection(execution_options={WRITE_OPTION: True})
             yield session
 
     @contextmanager
@@ -290,7 +260,7 @@ class Database:
         answer, and ``DatabaseGone`` if it holds no schema of this version (dropped and made
         anew, or upgraded by a newer exogait under this server)."""
         with self.read() as session:
-            revision = _revision(session.connection())
+            revision = read_revision(session.connection())
         if revision != HEAD_REVISION:
             raise DatabaseGone(
                 f"the database holds {'no' if revision is None else f'revision {revision} of the'}"
@@ -313,115 +283,11 @@ class Database:
         return f"Database({make_url(self.url)!r})"
 
 
-def alembic_config(connection: Connection | None = None) -> Any:
-    """The Alembic configuration of the shipped migrations, built in code."""
-    from alembic.config import Config
-
-    config = Config()
-    config.set_main_option("script_location", str(MIGRATIONS_DIR))
-    if connection is not None:
-        config.attributes["connection"] = connection
-    return config
-
-
-def migrate(url: str | None = None, *, upgrade: bool = True) -> str:
-    """Bring the database at ``resolve_url(url)`` to the newest revision; return that URL.
-
-    An empty database gets the schema. One at an older revision is upgraded if ``upgrade``,
-    else ``SchemaOutdated``; one at an unknown revision raises ``SchemaNewer``. Idempotent,
-    and safe when several processes (or threads) start at once: one migrates, the others
-    wait, then find nothing to do.
-    """
-    resolved = resolve_url(url)
-    engine = make_engine(resolved)
-    try:
-        revision = _revision(engine)
-        if revision == HEAD_REVISION:
-            return resolved
-        if revision is not None and revision not in REVISIONS:
-            raise SchemaNewer(revision)
-        if revision is not None and not upgrade:
-            raise SchemaOutdated(revision)
-        from alembic import command
-
-        with _MIGRATING, engine.connect() as connection:
-            connection = connection.execution_options(**{_WRITE_OPTION: True})
-            with connection.begin():
-                if engine.dialect.name == "postgresql":
-                    connection.execute(
-                        text("SELECT pg_advisory_xact_lock(:key)"), {"key": _PG_MIGRATION_LOCK}
-                    )
-                # Read under the lock: another process may have just given it the schema.
-                if _revision(connection) is None:
-                    _refuse_foreign_tables(connection)
-                command.upgrade(alembic_config(connection), "head")
-    finally:
-        engine.dispose()
-    return resolved
-
-
-def _refuse_foreign_tables(connection: Connection) -> None:
-    """``Invalid`` if a database without exogait's schema holds tables: another application's,
-    or PostgreSQL's maintenance database ``postgres`` named by mistake. The schema is given to
-    an empty database only, never mixed into another's."""
-    tables = sorted(inspect(connection).get_table_names())
-    if tables:
-        shown = ", ".join(tables[:5]) + (f" and {len(tables) - 5} more" if len(tables) > 5 else "")
-        raise Invalid(
-            f"the database holds tables that are not exogait's ({shown}) and no exogait "
-            "schema: give exogait an empty database of its own"
-        )
-
-
-def _revision(where: Engine | Connection) -> str | None:
+def read_revision(where: Engine | Connection) -> str | None:
     """The revision the database is at, read without Alembic (None: no schema yet)."""
     if isinstance(where, Engine):
         with where.connect() as connection:
-            return _revision(connection)
+            return read_revision(connection)
     if not inspect(where).has_table("alembic_version"):
         return None
     return where.scalar(text("SELECT version_num FROM alembic_version"))
-
-
-def schema_revision(url: str | None = None) -> str | None:
-    """The revision the database at ``resolve_url(url)`` is at (None: no schema yet, or no
-    SQLite file: asking does not make one); ``Invalid`` if, without one, it holds another
-    application's tables (``migrate`` would refuse it)."""
-    resolved = make_url(resolve_url(url))
-    if resolved.get_backend_name() == "sqlite" and not Path(str(resolved.database)).exists():
-        return None
-    engine = make_engine(url)
-    try:
-        with engine.connect() as connection:
-            revision = _revision(connection)
-            if revision is None:
-                _refuse_foreign_tables(connection)
-            return revision
-    finally:
-        engine.dispose()
-
-
-def current_revision(url: str | None = None) -> str | None:
-    """The Alembic revision the database is at (None before the first migration)."""
-    from alembic.runtime.migration import MigrationContext
-
-    engine = make_engine(url)
-    try:
-        with engine.connect() as connection:
-            return MigrationContext.configure(connection).get_current_revision()
-    finally:
-        engine.dispose()
-
-
-def head_revision() -> str:
-    """The newest revision shipped in ``migrations/versions``."""
-    from alembic.script import ScriptDirectory
-
-    head = ScriptDirectory.from_config(alembic_config()).get_current_head()
-    assert head is not None
-    return head
-
-
-def open_database(url: str | None = None, *, upgrade: bool = True) -> Database:
-    """Migrate the database to head (``migrate``), then open it."""
-    return Database(migrate(url, upgrade=upgrade))

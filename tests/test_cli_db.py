@@ -21,6 +21,7 @@ def test_only_serve_and_db_upgrade_upgrade_a_schema_and_a_newer_one_is_never_tou
     from sqlalchemy.engine import make_url
 
     from exogait.sessions import db as dbmod
+    from exogait.sessions import schema
 
     status = exogait("db", "status", "--db", db_url)
     assert status.exit_code == 1 and "no schema yet" in status.stdout
@@ -37,14 +38,14 @@ def test_only_serve_and_db_upgrade_upgrade_a_schema_and_a_newer_one_is_never_tou
     old = dbmod.REVISIONS[-2]
     engine = dbmod.make_engine(db_url)
     with engine.begin() as connection:
-        command.downgrade(dbmod.alembic_config(connection), old)
+        command.downgrade(schema.alembic_config(connection), old)
     out = exogait("users", "list", "--db", db_url)
     assert out.exit_code == 2 and out.stderr == (
         f"error: --db: the database's schema is at revision {old}, older than this exogait's "
         f"{head}: it needs an upgrade (back the database up first); `exogait db upgrade` does "
         "it\n"
     )
-    assert dbmod.schema_revision(db_url) == old  # untouched
+    assert schema.schema_revision(db_url) == old  # untouched
     for refused in (  # a server told not to upgrade (images that update themselves)
         exogait("serve", "--port", str(free_port()), "--no-live", "--no-upgrade", "--db", db_url),
         exogait("serve", "--port", str(free_port()), "--no-live", "--db", db_url,
@@ -52,7 +53,7 @@ def test_only_serve_and_db_upgrade_upgrade_a_schema_and_a_newer_one_is_never_tou
     ):  # fmt: skip
         assert refused.exit_code == 2, refused.stderr
         assert f"revision {old}, older than this exogait's" in refused.stderr
-        assert dbmod.schema_revision(db_url) == old
+        assert schema.schema_revision(db_url) == old
     status = exogait("db", "status", "--db", db_url)
     assert status.exit_code == 1 and f"schema {old}, this exogait's is {head}" in status.stdout
     up = exogait("db", "upgrade", "--db", db_url)

@@ -75,7 +75,7 @@ def test_an_installed_wheel_imports_the_layers_from_itself(wheel: Path, tmp_path
         "import sys; sys.path.insert(0, sys.argv[1])\n"
         "import exogait.models.dmp as a, exogait.sessions.stamp as b, exogait.web.live as c\n"
         "import exogait.server.app as d\n"
-        "from exogait.sessions.db import head_revision\n"
+        "from exogait.sessions.schema import head_revision\n"
         "mods = [a, b, c, d]\n"
         "assert all(m.__file__.startswith(sys.argv[1]) for m in mods), [m.__file__ for m in mods]\n"
         "print(head_revision())\n"

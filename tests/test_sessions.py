@@ -45,6 +45,7 @@ from exogait.sessions import (
     patients,
     profiles,
     resolve_url,
+    schema,
     signins,
     users,
 )
@@ -115,14 +116,14 @@ def test_migrations_create_all_tables_and_are_idempotent(db_url: str) -> None:
     engine = dbmod.make_engine(db_url)
     try:
         assert set(inspect(engine).get_table_names()) == set()
-        assert dbmod.current_revision(db_url) is None
+        assert schema.current_revision(db_url) is None
         migrate(db_url)
         assert set(inspect(engine).get_table_names()) == TABLES | {"alembic_version"}
-        assert dbmod.current_revision(db_url) == dbmod.head_revision() == dbmod.HEAD_REVISION
-        history = ScriptDirectory.from_config(dbmod.alembic_config()).walk_revisions()
+        assert schema.current_revision(db_url) == schema.head_revision() == dbmod.HEAD_REVISION
+        history = ScriptDirectory.from_config(schema.alembic_config()).walk_revisions()
         assert tuple(reversed([r.revision for r in history])) == dbmod.REVISIONS
         migrate(db_url)  # a second start migrates nothing and breaks nothing
-        assert dbmod.current_revision(db_url) == dbmod.head_revision()
+        assert schema.current_revision(db_url) == schema.head_revision()
         with engine.connect() as connection:
             assert connection.execute(text("SELECT count(*) FROM alembic_version")).scalar() == 1
             # the hand-written migration builds exactly the schema of the ORM tables
@@ -164,7 +165,7 @@ def _schema_of(url: str) -> dict:
                     ),
                     "rows": connection.scalar(text(f"SELECT count(*) FROM {table}")),
                 }
-            held["revision"] = dbmod._revision(connection)
+            held["revision"] = dbmod.read_revision(connection)
             return held
     finally:
         engine.dispose()
@@ -188,7 +189,7 @@ def test_the_migrated_template_is_what_migrate_gives_an_empty_database(
     assert copied == _schema_of(fresh)
     assert set(copied) == TABLES | {"alembic_version", "revision"}
     assert copied["revision"] == dbmod.HEAD_REVISION
-    with dbmod.open_database(migrated_db_url) as db:  # nothing to migrate; a working database
+    with schema.open_database(migrated_db_url) as db:  # nothing to migrate; a working database
         with db.engine.connect() as connection:
             assert compare_metadata(MigrationContext.configure(connection), Base.metadata) == []
             if db.dialect == "sqlite":
@@ -205,7 +206,7 @@ def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str)
 
     def to(revision: str, how=command.upgrade) -> None:
         with engine.begin() as connection:
-            how(dbmod.alembic_config(connection), revision)
+            how(schema.alembic_config(connection), revision)
 
     try:
         to("0001")
@@ -224,7 +225,7 @@ def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str)
                 )
             )
         migrate(db_url)
-        assert dbmod.current_revision(db_url) == dbmod.HEAD_REVISION
+        assert schema.current_revision(db_url) == dbmod.HEAD_REVISION
         with engine.connect() as connection:
             assert connection.execute(text("SELECT id, stamp FROM episodes")).all() == [(7, None)]
         to("0001", command.downgrade)
@@ -246,7 +247,7 @@ def test_servers_starting_together_migrate_once(db_url: str) -> None:
     migrate(db_url)  # this process starts at about the same time
     _, stderr = other.communicate(timeout=60)
     assert other.returncode == 0, stderr
-    assert dbmod.current_revision(db_url) == dbmod.head_revision()
+    assert schema.current_revision(db_url) == schema.head_revision()
 
 
 def test_the_schema_is_never_mixed_into_another_applications_database(db_url: str) -> None:
@@ -258,7 +259,7 @@ def test_the_schema_is_never_mixed_into_another_applications_database(db_url: st
     try:
         with engine.begin() as connection:
             connection.execute(text("CREATE TABLE other_app (id integer PRIMARY KEY)"))
-        for look in (dbmod.open_database, dbmod.schema_revision):  # (db status asks this)
+        for look in (schema.open_database, schema.schema_revision):  # (db status asks this)
             with pytest.raises(Invalid, match=r"holds tables that are not exogait's \(other_app"):
                 look(db_url)
         with engine.connect() as connection:
@@ -313,7 +314,7 @@ def test_a_new_sqlite_database_is_its_owners_alone(
     monkeypatch.delenv(dbmod.ENV_VAR, raising=False)
     old_umask = os.umask(0o022)
     try:
-        with dbmod.open_database(None) as db:
+        with schema.open_database(None) as db:
             users.create_user(db, "alice", "clinician")
             default = Path(make_url(db.url).database)
             files = [default, Path(f"{default}-wal"), Path(f"{default}-shm")]
@@ -324,12 +325,12 @@ def test_a_new_sqlite_database_is_its_owners_alone(
         assert stat.S_IMODE(default.parent.stat().st_mode) == 0o700
         # A file given by hand too; an existing file keeps its mode (the owner chose it).
         given = tmp_path / "given.sqlite3"
-        dbmod.open_database(str(given)).close()
+        schema.open_database(str(given)).close()
         assert stat.S_IMODE(given.stat().st_mode) == 0o600
         kept = tmp_path / "kept.sqlite3"
         kept.touch(mode=0o640)
         kept.chmod(0o640)
-        dbmod.open_database(str(kept)).close()
+        schema.open_database(str(kept)).close()
         assert stat.S_IMODE(kept.stat().st_mode) == 0o640
     finally:
         os.umask(old_umask)
@@ -337,7 +338,7 @@ def test_a_new_sqlite_database_is_its_owners_alone(
 
 def test_a_sqlite_file_that_cannot_be_made_is_a_one_line_error() -> None:
     with pytest.raises(Invalid, match="cannot create the SQLite file /proc/x.sqlite3: "):
-        dbmod.open_database("/proc/x.sqlite3")  # a directory where no file can be made
+        schema.open_database("/proc/x.sqlite3")  # a directory where no file can be made
 
 
 def test_a_urls_own_connection_options_win_over_the_defaults() -> None:
@@ -375,7 +376,7 @@ def test_a_postgresql_database_that_never_answers_fails_in_seconds(
 
 
 def test_sqlite_runs_in_wal_mode_with_foreign_keys(tmp_path: Path) -> None:
-    with dbmod.open_database(str(tmp_path / "x.sqlite3")) as db:
+    with schema.open_database(str(tmp_path / "x.sqlite3")) as db:
         with db.engine.connect() as connection:
             assert connection.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
             assert connection.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1

@@ -31,7 +31,7 @@ def on_database(db: str | None, action: Callable[[], T]) -> T:
     from sqlalchemy.exc import DatabaseError
 
     from exogait.sessions import SessionsError
-    from exogait.sessions.db import SchemaOutdated
+    from exogait.sessions.schema import SchemaOutdated
 
     # Without --db the URL came from EXOGAIT_DATABASE_URL (which the message names) or is the
     # default: blaming --db would send the user to an option they did not give.
@@ -64,7 +64,8 @@ def db_status(db: DbOption = None) -> None:
     from sqlalchemy.engine import make_url
 
     from exogait.sessions import resolve_url
-    from exogait.sessions.db import HEAD_REVISION, REVISIONS, schema_revision
+    from exogait.sessions.db import HEAD_REVISION, REVISIONS
+    from exogait.sessions.schema import schema_revision
 
     url = on_database(db, lambda: resolve_url(db))
     revision = on_database(db, lambda: schema_revision(url))
@@ -91,8 +92,9 @@ def db_upgrade(db: DbOption = None) -> None:
     Back the database up first. Refused while a server serves the database (stop it first).
     `exogait serve` upgrades at start too; the other commands refuse an older schema.
     """
-    from exogait.sessions.db import HEAD_REVISION, schema_revision
+    from exogait.sessions.db import HEAD_REVISION
     from exogait.sessions.lease import ServerLease
+    from exogait.sessions.schema import schema_revision
 
     before = on_database(db, lambda: schema_revision(db))
     lease = on_database(db, lambda: ServerLease(db))

@@ -159,8 +159,9 @@ def serve(
     from exogait.server import serve as serving
     from exogait.server.app import create_app
     from exogait.sessions import users as user_store
-    from exogait.sessions.db import HEAD_REVISION, schema_revision
+    from exogait.sessions.db import HEAD_REVISION
     from exogait.sessions.lease import ServerLease
+    from exogait.sessions.schema import schema_revision
 
     for variable in SERVE_ENV.values():  # (click takes an empty one for unset, silently)
         if variable in os.environ and not os.environ[variable].strip():

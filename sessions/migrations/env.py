@@ -1,4 +1,4 @@
-"""Alembic environment, configured in code by ``exogait.sessions.db.alembic_config``.
+"""Alembic environment, configured in code by ``exogait.sessions.schema.alembic_config``.
 
 ``migrate()`` passes an open connection (inside its transaction) as
 ``config.attributes["connection"]``; without one (the ``alembic`` command line with
@@ -46,5 +46,5 @@ def run_migrations_online() -> None:
 
 
 if context.is_offline_mode():
-    raise SystemExit("exogait migrations run online only (exogait.sessions.db.migrate)")
+    raise SystemExit("exogait migrations run online only (exogait.sessions.schema.migrate)")
 run_migrations_online()
