@@ -92,9 +92,16 @@ def test_an_interrupted_learn_says_how_far_it_got_and_writes_nothing(tmp_path: P
     )  # fmt: skip
     assert proc.stderr is not None
     assert proc.stderr.readline().startswith("update  0:")  # the job runs
+    # How the command treats SIGINT (it once ran on to the end here, 1 run in about 10 of
+    # the whole suite): a SIGINT the process ignores or blocks is inherited, not its doing.
+    status = Path(f"/proc/{proc.pid}/status").read_text()
+    fields = re.findall(r"^(SigBlk|SigIgn):\s*([0-9a-f]+)$", status, re.M)
+    masks = {k: int(v, 16) for k, v in fields}
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C at a terminal: the workers get it too
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "Traceback" not in err, err
+    sigint = 1 << (signal.SIGINT - 1)
+    inherited = {k: bool(v & sigint) for k, v in masks.items()}
+    assert proc.returncode == 130 and "Traceback" not in err, (inherited, err)
     assert re.search(
         r"interrupted: after \d+ evaluated update\(s\), no result; .* not written", err
     )

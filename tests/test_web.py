@@ -91,7 +91,7 @@ def open_page(
 ) -> Page:
     """A new browser context (its own cookies), signed in with ``token`` if given; ``watch``
     is given the page before it loads (to follow its websockets, say)."""
-    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    context = browser.new_context(viewport={"width": 1000, "height": 700})
     page = context.new_page()
     if watch is not None:
         watch(page)
@@ -393,13 +393,18 @@ def test_a_tab_walks_one_check_at_a_time_whichever_patient_it_shows(
 def test_the_sliders_show_what_was_walked_after_quick_changes(live: dict, browser: Browser) -> None:
     """viser's client drops a slider's last change when another control changes within
     50 ms (one throttled sender keeps only the newest message): the page then sends the
-    sliders their values as walked, so that the page never shows one gait and uses another."""
+    sliders their values as walked, so that the page never shows one gait and uses another.
+    One of k's changes is let through first: a control none of whose changes arrive is not
+    corrected (``GaitPanel.show_as_used`` says so), and on a quiet machine four presses fit
+    in one 50 ms window."""
     page = open_page(browser, live["url"], live["tokens"]["alice"])
     previous = wait_for_episode(page)
     k, slope = slider_thumb(page, "k"), slider_thumb(page, "slope (deg)")
     for _ in range(3):
         k.focus()
-        for _ in range(3):
+        k.press("ArrowRight")
+        page.wait_for_timeout(150)  # beyond the 50 ms throttle: the server sees k change
+        for _ in range(2):
             k.press("ArrowRight")
         slope.focus()
         slope.press("ArrowLeft")  # at once: the k slider's last change may be dropped
