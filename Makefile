@@ -46,19 +46,19 @@ browser:
 	    echo "the browser tests need Debian's chromium: sudo apt-get install chromium"; exit 1; \
 	  fi; }
 
-# Every test, on one process: the browser tests and the tests that time real processes were
-# timed so (on two xdist processes, tests that time playback and runs failed on a busy machine).
+# Every test, on TEST_WORKERS processes (pytest-xdist): a module to a process, so that its
+# module fixtures are made once, the longest modules first (tests/conftest.py).
 PYTEST := $(BIN)/python -m pytest
+TEST_WORKERS ?= 2
+XDIST := -n $(TEST_WORKERS) --dist loadgroup
 test: lint browser
-	$(PYTEST)
+	$(PYTEST) $(XDIST)
 
 # The edit-and-check loop: every test but the slow, browser and PostgreSQL ones (pytest markers,
-# pyproject.toml), on TEST_WORKERS processes (pytest-xdist; a module's tests on one, so that a
-# module fixture is made once). `make test` before committing.
-TEST_WORKERS ?= 2
+# pyproject.toml). `make test` before committing.
 FAST := not slow and not browser and not postgres
 test-fast: install-test
-	$(PYTEST) -m "$(FAST)" -n $(TEST_WORKERS) --dist loadscope
+	$(PYTEST) -m "$(FAST)" $(XDIST)
 
 # Line coverage of models, sessions, web and server over every test (COVERAGE_TESTS for fewer:
 # `make coverage COVERAGE_TESTS='-m "not slow and not browser and not postgres"'`), the

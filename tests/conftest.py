@@ -136,10 +136,26 @@ def _markers_for(item: pytest.Item) -> set[str]:
     return wanted
 
 
+LONGEST_FIRST = ("test_web.py", "test_learning.py", "test_reproduce.py", "test_serve_process.py")
+"""The modules of the longest runs, in that order, before the rest: on xdist processes the
+browser tests, which mostly wait, then run beside the physics instead of after it, and no
+process is left alone with a long module at the end."""
+SHARED_GROUPS = {"test_reproduce_claims.py": "test_reproduce.py"}
+"""Modules that read another's once-per-process result (the quick reproduction run): on the
+same xdist process as it, or that run is made twice."""
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         for name in sorted(_markers_for(item) - {m.name for m in item.iter_markers()}):
             item.add_marker(name)
+        # A module to an xdist process (``--dist loadgroup``): its module fixtures made once.
+        group = SHARED_GROUPS.get(item.path.name, item.path.name)
+        item.add_marker(pytest.mark.xdist_group(f"{item.path.parent.name}/{group}"))
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(
+        key=lambda item: rank.get(SHARED_GROUPS.get(item.path.name, item.path.name), len(rank))
+    )
 
 
 # --- PostgreSQL ---------------------------------------------------------------------------------
