@@ -18,7 +18,9 @@ import numpy as np
 
 from exogait.models.checks import finite, integer_at_least, non_negative
 from exogait.models.controller import CONTROL_PERIOD_STEPS, SWING_S, GaitController, Phase, StepPlan
+from exogait.models.cost import GRAVITY_M_S2 as GRAVITY
 from exogait.models.cost import CostForm, CostWeights, StepCostInput, stable_steps, step_costs
+from exogait.models.effort import EffortMeter
 from exogait.models.episode_result import EpisodeResult, Motion, StepMetrics
 from exogait.models.falls import (
     MID_SWING,
@@ -31,13 +33,12 @@ from exogait.models.gait import DOCUMENTED_GAIT, SwingGoal, fixed_step_goal, swi
 from exogait.models.heha import HEHA, build
 from exogait.models.heha_geometry import SIDES
 from exogait.models.ik import crutch_ik, leg_ik
-from exogait.models.patient import Patient, Terrain
+from exogait.models.patient import Exoskeleton, Patient, Terrain
 from exogait.models.sensing import read_sensors
 
 SETTLE_S = 0.6
 RECORD_EVERY_TICKS = 2
 """Record the motion every 2 control ticks (50 Hz) unless a spec asks otherwise."""
-GRAVITY = 9.81
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,8 @@ class EpisodeSpec:
     n_steps: int = 6
     fixed_step_m: float | None = None
     patient: Patient = field(default_factory=Patient)
+    exoskeleton: Exoskeleton = field(default_factory=Exoskeleton)
+    """The device: its masses and the hip and knee motors' torque limits."""
     weights: CostWeights = field(default_factory=CostWeights)
     cost_form: CostForm = "normalised"
     seed: int = 0
@@ -70,9 +73,10 @@ class EpisodeSpec:
 
 
 @lru_cache(maxsize=16)
-def heha_for(patient: Patient, slope_deg: float) -> HEHA:
-    """The compiled model of a patient on a slope; cached, models are never modified."""
-    return build(patient, Terrain(slope_deg))
+def heha_for(patient: Patient, slope_deg: float, exoskeleton: Exoskeleton | None = None) -> HEHA:
+    """The compiled model of a patient in a device on a slope (the default device if None);
+    cached, models are never modified."""
+    return build(patient, Terrain(slope_deg), exoskeleton)
 
 
 def goal_function(spec: EpisodeSpec) -> Callable[[float], SwingGoal]:
@@ -124,7 +128,7 @@ def run_episode(
 
     ``on_tick``, if given, sees the simulation after every control tick of the steps.
     """
-    heha = heha_for(spec.patient, float(spec.slope_deg))
+    heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
     model = heha.model
     data = mujoco.MjData(model)
     dt = CONTROL_PERIOD_STEPS * model.opt.timestep
@@ -151,6 +155,7 @@ def run_episode(
         mujoco.mj_step(model, data, nstep=CONTROL_PERIOD_STEPS)
     start_x = float(data.qpos[0])
     t0 = float(data.time)
+    meter = EffortMeter(heha, dt)
 
     frames_t: list[float] = []
     frames_q: list[np.ndarray] = []
@@ -187,6 +192,7 @@ def run_episode(
                 if heha.foot_geoms[side] in touching:
                     last_touch[side] = float(data.time)
             loads.append(s.crutch_force["r"] + s.crutch_force["l"])
+            meter.add(data, loads[-1])
             pitches.append(math.degrees(s.pitch))
             if (
                 controller.phase == Phase.SWING
@@ -278,4 +284,5 @@ def run_episode(
         sim_time_s=float(data.time) - t0,
         motion=motion,
         swing_paths=swing_paths,
+        effort=meter.effort(),
     )

@@ -14,6 +14,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from exogait.models.cost import GRAVITY_M_S2 as GRAVITY
+from exogait.models.effort import Effort
+
 if TYPE_CHECKING:
     from exogait.models.episode import EpisodeSpec
 
@@ -72,6 +75,27 @@ class EpisodeResult:
     sim_time_s: float
     motion: Motion | None
     swing_paths: list[np.ndarray]
+    effort: Effort
+
+    @property
+    def speed_m_s(self) -> float:
+        """Trunk advance over the time the steps took, m/s (NaN if no time passed)."""
+        return self.trunk_advance_m / self.sim_time_s if self.sim_time_s > 0 else float("nan")
+
+    @property
+    def crutch_impulse_bw_s_per_m(self) -> float:
+        """The crutches' impulse per metre of trunk advance, in body weights (patient and
+        exoskeleton) times seconds per metre; NaN if the trunk did not advance."""
+        if self.trunk_advance_m <= 0:
+            return float("nan")
+        weight_n = self.body_mass_kg * GRAVITY
+        return self.effort.crutch_impulse_n_s / weight_n / self.trunk_advance_m
+
+    @property
+    def peak_arm_push_bw(self) -> float:
+        """One arm's largest push along its crutch, in the patient's own body weights (the
+        arms' limit, ``Patient.arm_push_fraction``, is a fraction of it)."""
+        return self.effort.peak_arm_push_n / (self.spec.patient.mass_kg * GRAVITY)
 
     @property
     def mean_crutch_load_n(self) -> float:
@@ -104,6 +128,11 @@ class EpisodeResult:
             "mean_pitch_variance_deg2": number(self.mean_pitch_variance_deg2),
             "trunk_advance_m": self.trunk_advance_m,
             "sim_time_s": self.sim_time_s,
+            "speed_m_s": number(self.speed_m_s),
+            "peak_torque_nm": dict(self.effort.peak_torque_nm),
+            "rms_torque_nm": dict(self.effort.rms_torque_nm),
+            "crutch_impulse_bw_s_per_m": number(self.crutch_impulse_bw_s_per_m),
+            "peak_arm_push_bw": self.peak_arm_push_bw,
             "steps": [
                 {key: (number(v) if isinstance(v, float) else v) for key, v in vars(st).items()}
                 for st in self.steps

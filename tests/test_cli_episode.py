@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from test_cli import exogait, strict_json
 
@@ -12,9 +14,12 @@ def test_episode_table_and_json() -> None:
     out = exogait("episode", "--slope", "6", "--steps", "2")
     assert out.exit_code == 0, out.stderr
     assert "stable steps m = 2/2" in out.stdout
+    assert re.search(r"^speed 0\.0\d\d m/s   peak torque hip \d+ / knee \d+ N m", out.stdout, re.M)
     out = exogait("episode", "--slope", "6", "--steps", "2", "--json", "--fixed-step", "0.12")
     data = strict_json(out.stdout)
     assert data["m"] == 2 and data["steps"][0]["g_m"] == pytest.approx(0.12)
+    assert data["speed_m_s"] > 0 and set(data["rms_torque_nm"]) == {"hip", "knee"}
+    assert 0 < data["peak_torque_nm"]["knee"] <= 200 and data["crutch_impulse_bw_s_per_m"] > 0
     assert data["stamp"] == science_stamp()
 
 

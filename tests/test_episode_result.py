@@ -6,6 +6,7 @@ import math
 import numpy as np
 from test_episode import walk
 
+from exogait.models.effort import Effort
 from exogait.models.episode import EpisodeSpec
 from exogait.models.episode_result import EpisodeResult, StepMetrics
 
@@ -44,6 +45,7 @@ def result(steps: list[StepMetrics]) -> EpisodeResult:
         sim_time_s=7.0,
         motion=None,
         swing_paths=[],
+        effort=Effort({"hip": 90.0, "knee": 80.0}, {"hip": 30.0, "knee": 20.0}, 700.0, 250.0),
     )
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from exogait.models.episode import EpisodeSpec, run_episode
-from exogait.web.panels.steps import episode_summary, step_table
+from exogait.web.panels.steps import effort_line, episode_summary, step_table
 
 SHORT = EpisodeSpec(k=1.53, t=0.13, slope_deg=6.0, n_steps=2)
 
@@ -18,10 +18,18 @@ def test_the_step_table_says_whose_weight_its_percentages_are_of() -> None:
     step = result.steps[0]
     assert step.crutch_load_bw == pytest.approx(step.crutch_load_n / (total * 9.81))
     table = step_table(result)
-    assert table.endswith(
+    assert (
         f"%BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
         f"crutches carry); of the patient's own 75 kg it is {total / 75:.2f} times as much."
-    )
+    ) in table
+
+
+def test_the_step_table_ends_with_what_the_gait_asks_against_the_devices_limits() -> None:
+    result = run_episode(SHORT)
+    peak = result.effort.peak_torque_nm
+    assert step_table(result).endswith(effort_line(result))
+    assert f"knee {peak['knee']:.0f} of 200 N·m" in effort_line(result)
+    assert f"Speed {result.speed_m_s:.3f} m/s" in effort_line(result)
 
 
 def test_the_summary_says_when_no_step_was_stable_to_average_the_load_over() -> None:

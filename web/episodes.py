@@ -79,7 +79,7 @@ class EpisodeWorker:
             self._walk(spec, generation)
 
     def _walk(self, spec: EpisodeSpec, generation: int) -> None:
-        heha = heha_for(spec.patient, float(spec.slope_deg))
+        heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
         dt = CONTROL_PERIOD_STEPS * heha.model.opt.timestep
         com_adr = heha.sensor_adr["com"]
         force_adr = (heha.sensor_adr["crutch_force_r"], heha.sensor_adr["crutch_force_l"])

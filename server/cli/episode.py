@@ -187,6 +187,13 @@ def print_episode(result: EpisodeResult) -> None:
         f"stable steps m = {result.m}/{spec.n_steps}   cost R = {result.cost:.4f} "
         f"({spec.cost_form})   trunk advance {result.trunk_advance_m:.2f} m"
     )
+    e = result.effort
+    typer.echo(
+        f"speed {result.speed_m_s:.3f} m/s   peak torque hip {e.peak_torque_nm['hip']:.0f} / "
+        f"knee {e.peak_torque_nm['knee']:.0f} N m (RMS {e.rms_torque_nm['hip']:.0f} / "
+        f"{e.rms_torque_nm['knee']:.0f})   crutch impulse {result.crutch_impulse_bw_s_per_m:.2f} "
+        f"BW s/m   peak arm push {result.peak_arm_push_bw:.2f} x patient weight"
+    )
     if result.fall:
         typer.echo(f"stopped: {result.fall} at t = {result.fall_time_s:.2f} s")
 

@@ -26,6 +26,8 @@ def test_episode(api: InProcess) -> None:
     r = c["alice"].post(f"{API}/episodes", json={"k": 1.4, "t": 0.1, "n_steps": 2})
     here = run_episode(EpisodeSpec(k=1.4, t=0.1, n_steps=2, record=False))
     assert r.json()["cost"] == here.cost and r.json()["m"] == here.m == 2
+    assert r.json()["peak_torque_nm"] == here.effort.peak_torque_nm
+    assert r.json()["speed_m_s"] == here.speed_m_s > 0
     assert r.json()["stamp"] == science_stamp()
     # Stored: listed newest first, read back whole, another clinician's not found.
     listed = c["alice"].get(f"{API}/episodes").json()

@@ -33,7 +33,22 @@ def step_table(result: EpisodeResult) -> str:
         f"\n%BW is of patient and exoskeleton together ({total:.0f} kg, the weight legs and "
         f"crutches carry); of the patient's own {own:g} kg it is {total / own:.2f} times as much."
     )
+    rows.append(f"\n{effort_line(result)}")
     return "\n".join(rows)
+
+
+def effort_line(result: EpisodeResult) -> str:
+    """Speed, the motors' peak torques against the device's limits, the crutches' impulse per
+    metre and the arms' peak push: what the gait asks of the device and of the patient."""
+    e, device = result.effort, result.spec.exoskeleton
+    return (
+        f"Speed {_fmt(result.speed_m_s, 3)} m/s; peak torque hip {e.peak_torque_nm['hip']:.0f} "
+        f"of {device.hip_torque_nm:g} N·m, knee {e.peak_torque_nm['knee']:.0f} of "
+        f"{device.knee_torque_nm:g} N·m (RMS {e.rms_torque_nm['hip']:.0f} / "
+        f"{e.rms_torque_nm['knee']:.0f}); crutch impulse "
+        f"{_fmt(result.crutch_impulse_bw_s_per_m, 2)} BW·s per metre; peak arm push "
+        f"{result.peak_arm_push_bw:.2f} x the patient's weight."
+    )
 
 
 def episode_summary(result: EpisodeResult) -> str:

@@ -1,0 +1,70 @@
+"""What an episode asks of the exoskeleton's motors and of the patient's arms.
+
+Measured every control tick over the steps (not the settling before them), from the actuator
+forces MuJoCo applied (``data.actuator_force``: a servo's force is already clipped to its
+``forcerange``, so a peak never exceeds the device's limit) and the crutch tips' normal forces:
+
+- ``peak_torque_nm[j]``: max |tau| of joint j (hip, knee) over both legs and every tick, N m;
+- ``rms_torque_nm[j]``: sqrt(mean tau^2) of joint j over both legs and every tick, N m;
+- ``crutch_impulse_n_s``: integral of the two tips' normal forces over time, N s;
+- ``peak_arm_push_n``: the largest push of one arm along its crutch (the reach actuator's
+  force, positive into the ground), N.
+
+Divided by the distance walked and by weights in ``EpisodeResult`` (per metre, per body weight).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from exogait.models.heha import HEHA
+from exogait.models.heha_geometry import SIDES
+
+JOINTS = ("hip", "knee")
+
+
+@dataclass(frozen=True)
+class Effort:
+    """The exoskeleton's and the arms' effort over an episode's steps (module docstring)."""
+
+    peak_torque_nm: dict[str, float]
+    rms_torque_nm: dict[str, float]
+    crutch_impulse_n_s: float
+    peak_arm_push_n: float
+
+
+class EffortMeter:
+    """Accumulates ``Effort`` tick by tick: ``add`` after each control tick's physics."""
+
+    def __init__(self, heha: HEHA, dt: float) -> None:
+        self._dt = dt
+        self._legs = {j: np.array([heha.actuator[f"{j}_{side}"] for side in SIDES]) for j in JOINTS}
+        self._reach = np.array([heha.actuator[f"reach_{side}"] for side in SIDES])
+        self._peak = dict.fromkeys(JOINTS, 0.0)
+        self._square_sum = dict.fromkeys(JOINTS, 0.0)
+        self._ticks = 0
+        self._impulse = 0.0
+        self._push = 0.0
+
+    def add(self, data: mujoco.MjData, crutch_force_n: float) -> None:
+        """One control tick: the actuators' forces now and the tips' summed normal force (N)."""
+        force = data.actuator_force
+        for joint, index in self._legs.items():
+            tau = force[index]
+            self._peak[joint] = max(self._peak[joint], float(np.max(np.abs(tau))))
+            self._square_sum[joint] += float(tau @ tau)
+        self._push = max(self._push, float(np.max(force[self._reach])))
+        self._impulse += crutch_force_n * self._dt
+        self._ticks += 1
+
+    def effort(self) -> Effort:
+        samples = max(self._ticks * len(SIDES), 1)
+        return Effort(
+            peak_torque_nm=dict(self._peak),
+            rms_torque_nm={j: float(np.sqrt(self._square_sum[j] / samples)) for j in JOINTS},
+            crutch_impulse_n_s=self._impulse,
+            peak_arm_push_n=max(self._push, 0.0),
+        )
