@@ -15,10 +15,10 @@ Divided by the distance walked and by weights in ``EpisodeResult`` (per metre, p
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from exogait.models.heha import HEHA
 from exogait.models.heha_geometry import SIDES
@@ -41,8 +41,8 @@ class EffortMeter:
 
     def __init__(self, heha: HEHA, dt: float) -> None:
         self._dt = dt
-        self._legs = {j: np.array([heha.actuator[f"{j}_{side}"] for side in SIDES]) for j in JOINTS}
-        self._reach = np.array([heha.actuator[f"reach_{side}"] for side in SIDES])
+        self._legs = {j: tuple(heha.actuator[f"{j}_{side}"] for side in SIDES) for j in JOINTS}
+        self._reach = tuple(heha.actuator[f"reach_{side}"] for side in SIDES)
         self._peak = dict.fromkeys(JOINTS, 0.0)
         self._square_sum = dict.fromkeys(JOINTS, 0.0)
         self._ticks = 0
@@ -51,12 +51,16 @@ class EffortMeter:
 
     def add(self, data: mujoco.MjData, crutch_force_n: float) -> None:
         """One control tick: the actuators' forces now and the tips' summed normal force (N)."""
-        force = data.actuator_force
+        # Plain floats: numpy's per-call overhead on eight numbers was 15 % of an episode.
+        force = data.actuator_force.tolist()
         for joint, index in self._legs.items():
-            tau = force[index]
-            self._peak[joint] = max(self._peak[joint], float(np.max(np.abs(tau))))
-            self._square_sum[joint] += float(tau @ tau)
-        self._push = max(self._push, float(np.max(force[self._reach])))
+            for i in index:
+                tau = force[i]
+                self._square_sum[joint] += tau * tau
+                if abs(tau) > self._peak[joint]:
+                    self._peak[joint] = abs(tau)
+        for i in self._reach:
+            self._push = max(self._push, force[i])
         self._impulse += crutch_force_n * self._dt
         self._ticks += 1
 
@@ -64,7 +68,7 @@ class EffortMeter:
         samples = max(self._ticks * len(SIDES), 1)
         return Effort(
             peak_torque_nm=dict(self._peak),
-            rms_torque_nm={j: float(np.sqrt(self._square_sum[j] / samples)) for j in JOINTS},
+            rms_torque_nm={j: math.sqrt(self._square_sum[j] / samples) for j in JOINTS},
             crutch_impulse_n_s=self._impulse,
             peak_arm_push_n=max(self._push, 0.0),
         )
