@@ -32,7 +32,7 @@ def until(condition: Callable[[], object], seconds: float, what: str) -> None:
 
 def add_user(db_url: str, name: str, role: str) -> str:
     """A user of the database (migrated first if new) and their API token, made here rather
-    than by ``exogait users add`` (its own tests are in test_cli.py): a fixture makes up to
+    than by ``exogait users add`` (its own tests are in test_cli_users.py): a fixture makes up to
     three per test, and a process each would cost seconds."""
     database = open_database(db_url)
     try:
@@ -105,7 +105,8 @@ class Server:
                     return
             except httpx.HTTPError:
                 time.sleep(0.2)
-        raise RuntimeError("exogait serve did not start")
+        self.stop()  # not left running, holding its port and the database's lease
+        raise RuntimeError(f"exogait serve did not answer /health in 60 s: {self.output()}")
 
     def signal_group(self, signum: int) -> None:
         """Send ``signum`` to the server's whole process group (needs ``own_group``)."""
