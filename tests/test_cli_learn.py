@@ -98,9 +98,14 @@ def test_an_interrupted_learn_says_how_far_it_got_and_writes_nothing(tmp_path: P
     fields = re.findall(r"^(SigBlk|SigIgn):\s*([0-9a-f]+)$", status, re.M)
     masks = {k: int(v, 16) for k, v in fields}
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C at a terminal: the workers get it too
-    _, err = proc.communicate(timeout=60)
     sigint = 1 << (signal.SIGINT - 1)
     inherited = {k: bool(v & sigint) for k, v in masks.items()}
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=30)
+        raise AssertionError(f"Ctrl-C did not stop it; SIGINT {inherited}:\n{err}") from None
     assert proc.returncode == 130 and "Traceback" not in err, (inherited, err)
     assert re.search(
         r"interrupted: after \d+ evaluated update\(s\), no result; .* not written", err

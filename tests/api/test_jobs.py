@@ -98,7 +98,8 @@ def test_jobs_list_pages_and_leaves_histories_out(api: InProcess) -> None:
 
 
 @pytest.mark.slow
-def test_full_queue_answers_429(db_url: str) -> None:
+def test_full_queue_answers_429(migrated_db_url: str) -> None:
+    db_url = migrated_db_url
     token = add_user(db_url, "carol", "clinician")
     with in_process(db_url, {"carol": token}, queue_size=1) as api:
         c = api.clients["carol"]

@@ -40,7 +40,7 @@ def test_an_admin_makes_and_hands_over_patients_for_clinicians(api: InProcess) -
     assert made.status_code == 422 and made.json()["detail"][0]["field"] == "owner_id"
 
 
-def test_auth(api: InProcess, db_url: str) -> None:
+def test_auth(api: InProcess, migrated_db_url: str) -> None:
     c = api.clients
     assert c["anonymous"].get(f"{API}/patients").status_code == 401
     bad = c["anonymous"].get(f"{API}/patients", headers={"Authorization": "Bearer nope"})
@@ -50,7 +50,9 @@ def test_auth(api: InProcess, db_url: str) -> None:
     assert c["bob"].get(f"{API}/patients/{p['id']}").status_code == 404  # not 403
     assert c["bob"].get(f"{API}/patients").json() == []
     assert [x["id"] for x in c["root"].get(f"{API}/patients").json()] == [p["id"]]
-    subprocess.run([EXOGAIT, "users", "revoke", "bob", "--db", db_url], check=True, timeout=60)
+    subprocess.run(
+        [EXOGAIT, "users", "revoke", "bob", "--db", migrated_db_url], check=True, timeout=60
+    )
     assert c["bob"].get(f"{API}/patients").status_code == 401
 
 
