@@ -42,7 +42,7 @@ import numpy as np
 from exogait.models.checks import finite, integer_at_least, non_negative, positive
 from exogait.models.cost import CostForm, CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
-from exogait.models.patient import Patient
+from exogait.models.patient import Exoskeleton, Patient
 from exogait.models.pi2 import PI2
 from exogait.models.pi2_config import (
     DEFAULT_KT_HIGH,
@@ -72,6 +72,8 @@ class LearnSpec:
     weights: CostWeights = field(default_factory=CostWeights)
     cost_form: CostForm = "normalised"
     patient: Patient = field(default_factory=Patient)
+    exoskeleton: Exoskeleton = field(default_factory=Exoskeleton)
+    """The device every episode walks in: its masses and motors' torque limits."""
     seed: int = 0
     convergence_tol: float = 0.005
     convergence_window: int = 3
@@ -118,6 +120,7 @@ class LearnSpec:
             slope_deg=self.slope_deg,
             n_steps=self.n_steps,
             patient=self.patient,
+            exoskeleton=self.exoskeleton,
             weights=self.weights,
             cost_form=self.cost_form,
             record=False,
@@ -132,6 +135,8 @@ class LearnSpec:
         fields = dict(data)
         fields["weights"] = CostWeights(**fields["weights"])
         fields["patient"] = Patient(**fields["patient"])
+        if "exoskeleton" in fields:  # (specs stored before it walked the default device)
+            fields["exoskeleton"] = Exoskeleton(**fields["exoskeleton"])
         fields["sigma"] = tuple(fields["sigma"])
         fields["low"] = tuple(fields["low"])
         fields["high"] = tuple(fields["high"])

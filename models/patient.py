@@ -36,6 +36,8 @@ TRUNK_HEAD_NECK_COM_FROM_HIP = 0.66
 
 MASS_RANGE_KG = (35.0, 150.0)
 HEIGHT_RANGE_M = (1.40, 2.10)
+TORQUE_LIMIT_RANGE_NM = (10.0, 1000.0)
+"""The hip and knee motors' peak torque a device may be given, N m."""
 
 
 @dataclass(frozen=True)
@@ -94,7 +96,7 @@ class Exoskeleton:
         for name in ("pelvis_kg", "thigh_kg", "shank_kg", "foot_kg", "crutch_kg"):
             in_range(name, getattr(self, name), 0.0, 50.0)
         for name in ("hip_torque_nm", "knee_torque_nm"):
-            in_range(name, getattr(self, name), 10.0, 1000.0)
+            in_range(name, getattr(self, name), *TORQUE_LIMIT_RANGE_NM)
 
     @property
     def total_kg(self) -> float:

@@ -28,7 +28,7 @@ from exogait.models.limits import (
     MAX_WEIGHT,
     ROLLOUTS_RANGE,
 )
-from exogait.models.patient import Patient
+from exogait.models.patient import TORQUE_LIMIT_RANGE_NM, Exoskeleton, Patient
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 
@@ -47,6 +47,17 @@ T = Annotated[
 Slope = Annotated[float, Field(ge=0.0, le=MAX_SLOPE_DEG, description="uphill slope, degrees")]
 FixedStep = Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)]
 Weight = Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)]
+HipTorque = Annotated[
+    float,
+    Field(ge=TORQUE_LIMIT_RANGE_NM[0], le=TORQUE_LIMIT_RANGE_NM[1],
+          description="the device's hip motor peak torque, N m"),
+]  # fmt: skip
+KneeTorque = Annotated[
+    float,
+    Field(ge=TORQUE_LIMIT_RANGE_NM[0], le=TORQUE_LIMIT_RANGE_NM[1],
+          description="the device's knee motor peak torque, N m"),
+]  # fmt: skip
+DEVICE = Exoskeleton()
 
 
 class Weights(Strict):
@@ -78,6 +89,8 @@ class EpisodeParams(Strict):
     fixed_step_m: FixedStep | None = None
     weights: Weights = DEFAULT_WEIGHTS
     cost_form: Literal["normalised", "paper"] = "normalised"
+    hip_torque_nm: HipTorque = DEVICE.hip_torque_nm
+    knee_torque_nm: KneeTorque = DEVICE.knee_torque_nm
 
 
 class LearnParams(Strict):
@@ -97,11 +110,18 @@ class LearnParams(Strict):
     lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
     weights: Weights = DEFAULT_WEIGHTS
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
+    hip_torque_nm: HipTorque = DEVICE.hip_torque_nm
+    knee_torque_nm: KneeTorque = DEVICE.knee_torque_nm
 
 
 def cost_weights(weights: Weights) -> CostWeights:
     """The weights of eq. (7) a request asks for."""
     return CostWeights(weights.w1, weights.w2, weights.w3)
+
+
+def device(params: EpisodeParams | LearnParams) -> Exoskeleton:
+    """The device a request walks in: the default one's masses, its motors' torque limits."""
+    return Exoskeleton(hip_torque_nm=params.hip_torque_nm, knee_torque_nm=params.knee_torque_nm)
 
 
 def episode_spec(
@@ -120,6 +140,7 @@ def episode_spec(
         n_steps=params.n_steps,
         fixed_step_m=params.fixed_step_m,
         patient=patient,
+        exoskeleton=device(params),
         weights=cost_weights(params.weights),
         cost_form=params.cost_form,
         seed=seed,
@@ -141,5 +162,6 @@ def learn_spec(params: LearnParams, patient: Patient) -> LearnSpec:
         lam=params.lam,
         weights=cost_weights(params.weights),
         patient=patient,
+        exoskeleton=device(params),
         seed=params.seed,
     )

@@ -33,6 +33,9 @@ def test_episode_table_and_json() -> None:
         (["--steps", "0"], "--steps"),
         (["--patient-mass", "400"], "--patient-mass"),
         (["--patient-height", "0.5"], "--patient-height"),
+        (["--knee-torque", "0"], "--knee-torque"),
+        (["--hip-torque", "-5"], "--hip-torque"),
+        (["--hip-torque", "nan"], "--hip-torque"),
         (["--weights", "1,1"], "--weights"),
         (["--weights", "-1,1,1"], "--weights"),
         (["--weights", "101,1,1"], "--weights"),
@@ -146,3 +149,10 @@ def test_episode_runs_walk_the_gait_once_per_jitter_seed_and_count_the_whole_wal
     assert lines[-1] == (
         f"walked all 6 steps in {walked} of 3 runs (crutch jitter 0.002 m SD, seeds 3-5)"
     )
+
+
+def test_the_devices_torque_limits_are_walked() -> None:
+    """A 60 N m knee motor: the episode's knee peak is 60, not the default device's 190."""
+    out = exogait("episode", "--steps", "2", "--knee-torque", "60", "--json")
+    data = strict_json(out.stdout)
+    assert data["peak_torque_nm"]["knee"] == pytest.approx(60.0, rel=0.01)

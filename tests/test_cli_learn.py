@@ -46,6 +46,8 @@ def learn_args(args: list[str]) -> list[str]:
         (["--sigma", "nan,0.1"], "--sigma"),
         (["--sigma", "0,0"], "--sigma"),  # no exploration: nothing to learn from
         (["--weights", "0,0,0"], "--weights"),
+        (["--knee-torque", "0"], "--knee-torque"),
+        (["--hip-torque", "5000"], "--hip-torque"),
     ],
 )
 def test_learn_bad_input_is_one_line_exit_2(args: list[str], option: str) -> None:

@@ -7,6 +7,7 @@ from functools import cache
 import pytest
 
 from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
+from exogait.models.patient import Exoskeleton
 from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 
 # A small job: short episodes, few rollouts and updates, on a gentle slope.
@@ -80,6 +81,17 @@ def test_update_record_round_trip() -> None:
     record = LearningJob(SMALL, EpisodePool(1)).run().history[0]
     assert UpdateRecord.from_dict(json.loads(json.dumps(record.to_dict()))) == record
     assert LearnSpec.from_dict(json.loads(json.dumps(SMALL.to_dict()))) == SMALL
+
+
+def test_a_job_walks_its_device_and_keeps_it() -> None:
+    """The device's torque limits are part of the job: every episode walks them, and a stored
+    spec gives them back (one stored before them walks the default device)."""
+    device = Exoskeleton(hip_torque_nm=110.0, knee_torque_nm=90.0)
+    spec = LearnSpec(k0=2.0, t0=0.1, n_steps=2, exoskeleton=device)
+    assert spec.episode(2.0, 0.1).exoskeleton == device
+    assert LearnSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+    older = {key: v for key, v in spec.to_dict().items() if key != "exoskeleton"}
+    assert LearnSpec.from_dict(older).exoskeleton == Exoskeleton()
 
 
 @pytest.mark.parametrize(

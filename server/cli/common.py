@@ -19,7 +19,13 @@ import typer
 
 from exogait.models.cost import CostWeights
 from exogait.models.limits import MAX_WEIGHT
-from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG, Terrain
+from exogait.models.patient import (
+    HEIGHT_RANGE_M,
+    MASS_RANGE_KG,
+    TORQUE_LIMIT_RANGE_NM,
+    Exoskeleton,
+    Terrain,
+)
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 if TYPE_CHECKING:  # pydantic and the simulation (MuJoCo) load with the commands that run
@@ -54,6 +60,8 @@ OPTION_OF = {
     "w2": "--weights",
     "w3": "--weights",
     "weights": "--weights",
+    "hip_torque_nm": "--hip-torque",
+    "knee_torque_nm": "--knee-torque",
 }
 
 NAMED_WITH_OPTION = frozenset({"w1", "w2", "w3"})
@@ -203,6 +211,26 @@ PatientHeightOption = Annotated[
     ),
 ]
 SlopeOption = Annotated[float, typer.Option("--slope", help="Uphill slope, degrees (0-20).")]
+DEVICE = Exoskeleton()
+"""The device a command walks in unless told its motors' limits."""
+_TORQUES = f"{TORQUE_LIMIT_RANGE_NM[0]:g}-{TORQUE_LIMIT_RANGE_NM[1]:g}"
+HipTorqueOption = Annotated[
+    float,
+    typer.Option("--hip-torque", help=f"The device's hip motor peak torque, N m ({_TORQUES})."),
+]
+KneeTorqueOption = Annotated[
+    float,
+    typer.Option("--knee-torque", help=f"The device's knee motor peak torque, N m ({_TORQUES})."),
+]
+
+
+def device_limits(hip_torque: float, knee_torque: float) -> dict[str, float]:
+    """--hip-torque and --knee-torque as the device takes them (a ValueError names the field,
+    for ``fail_on``), as request fields."""
+    device = Exoskeleton(hip_torque_nm=hip_torque, knee_torque_nm=knee_torque)
+    return {"hip_torque_nm": device.hip_torque_nm, "knee_torque_nm": device.knee_torque_nm}
+
+
 WeightsOption = Annotated[
     str | None,
     typer.Option(

@@ -3,6 +3,7 @@ several times (``--runs``: how often it walks all N steps)."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Annotated
 
 import typer
@@ -17,7 +18,10 @@ from exogait.models.limits import (
 )
 from exogait.models.patient import Patient
 from exogait.server.cli.common import (
+    DEVICE,
     KT_LIMITS,
+    HipTorqueOption,
+    KneeTorqueOption,
     PatientHeightOption,
     PatientMassOption,
     SlopeOption,
@@ -26,6 +30,7 @@ from exogait.server.cli.common import (
     check_kt,
     check_slope,
     check_workers,
+    device_limits,
     fail,
     fail_on,
     given,
@@ -63,6 +68,8 @@ def episode(
     ] = None,
     patient_mass: PatientMassOption = 75.0,
     patient_height: PatientHeightOption = 1.75,
+    hip_torque: HipTorqueOption = DEVICE.hip_torque_nm,
+    knee_torque: KneeTorqueOption = DEVICE.knee_torque_nm,
     weights: WeightsOption = None,
     paper_cost: Annotated[
         bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")
@@ -136,6 +143,7 @@ def episode(
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
         weight_params = request_weights(weights)
         check_slope(slope)
+        limits = device_limits(hip_torque, knee_torque)
         params = EpisodeParams(
             k=k,
             t=t,
@@ -144,6 +152,7 @@ def episode(
             fixed_step_m=fixed_step,
             weights=weight_params,
             cost_form="paper" if paper_cost else "normalised",
+            **limits,
         )
         spec = episode_spec(
             params, patient, seed=seed, crutch_jitter_m=crutch_jitter, record=with_motion
@@ -188,11 +197,13 @@ def print_episode(result: EpisodeResult) -> None:
         f"({spec.cost_form})   trunk advance {result.trunk_advance_m:.2f} m"
     )
     e = result.effort
+    impulse = result.crutch_impulse_bw_s_per_m  # NaN when the trunk did not advance
     typer.echo(
         f"speed {result.speed_m_s:.3f} m/s   peak torque hip {e.peak_torque_nm['hip']:.0f} / "
         f"knee {e.peak_torque_nm['knee']:.0f} N m (RMS {e.rms_torque_nm['hip']:.0f} / "
-        f"{e.rms_torque_nm['knee']:.0f})   crutch impulse {result.crutch_impulse_bw_s_per_m:.2f} "
-        f"BW s/m   peak arm push {result.peak_arm_push_bw:.2f} x patient weight"
+        f"{e.rms_torque_nm['knee']:.0f})   crutch impulse "
+        f"{f'{impulse:.2f} BW s/m' if math.isfinite(impulse) else '- (no advance)'}   "
+        f"peak arm push {result.peak_arm_push_bw:.2f} x patient weight"
     )
     if result.fall:
         typer.echo(f"stopped: {result.fall} at t = {result.fall_time_s:.2f} s")

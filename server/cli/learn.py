@@ -20,7 +20,10 @@ from exogait.models.limits import (
 from exogait.models.patient import Patient
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.server.cli.common import (
+    DEVICE,
     KT_LIMITS,
+    HipTorqueOption,
+    KneeTorqueOption,
     PatientHeightOption,
     PatientMassOption,
     SlopeOption,
@@ -30,6 +33,7 @@ from exogait.server.cli.common import (
     check_output,
     check_slope,
     check_workers,
+    device_limits,
     fail,
     fail_on,
     interruptible,
@@ -119,6 +123,8 @@ def learn(
     weights: WeightsOption = None,
     patient_mass: PatientMassOption = 75.0,
     patient_height: PatientHeightOption = 1.75,
+    hip_torque: HipTorqueOption = DEVICE.hip_torque_nm,
+    knee_torque: KneeTorqueOption = DEVICE.knee_torque_nm,
     seed: Annotated[
         int, typer.Option("--seed", help=f"Seed of the PI^2 exploration, 0-{MAX_SEED}.")
     ] = 0,
@@ -152,6 +158,7 @@ def learn(
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
         check_start(k0, t0, sigmas)
         check_slope(slope)
+        limits = device_limits(hip_torque, knee_torque)
         params = LearnParams(
             k0=k0,
             t0=t0,
@@ -163,6 +170,7 @@ def learn(
             lam=lam,
             weights=weight_params,
             seed=seed,
+            **limits,
         )
         spec = learn_spec(params, patient)
         pool = EpisodePool(workers)

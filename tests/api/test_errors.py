@@ -22,6 +22,8 @@ from .helpers import API, SMALL_JOB, make_patient
 from .in_process import InProcess, in_process
 
 BAD_REQUESTS = [
+    ("post", "/episodes", {"knee_torque_nm": 0}, "knee_torque_nm"),
+    ("post", "/jobs", {"patient_id": 1, "k0": 2, "t0": 0.1, "hip_torque_nm": -1}, "hip_torque_nm"),
     ("post", "/patients", {"code": "X", "mass_kg": "nan", "height_m": 1.7}, "mass_kg"),
     ("post", "/patients", {"code": "X", "mass_kg": 500, "height_m": 1.7}, "mass_kg"),
     ("post", "/patients", {"code": "X", "mass_kg": 70, "height_m": 1.7, "extra": 1}, "extra"),
