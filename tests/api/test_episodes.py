@@ -28,11 +28,6 @@ def test_episode(api: InProcess) -> None:
     assert r.json()["cost"] == here.cost and r.json()["m"] == here.m == 2
     assert r.json()["peak_torque_nm"] == here.effort.peak_torque_nm
     assert r.json()["speed_m_s"] == here.speed_m_s > 0
-    # The device's motors as asked: a 60 N m knee gives 60, and the stored spec says so.
-    r = c["alice"].post(f"{API}/episodes", json={"n_steps": 2, "knee_torque_nm": 60})
-    assert r.json()["peak_torque_nm"]["knee"] == pytest.approx(60.0, rel=0.01)
-    stored = c["alice"].get(f"{API}/episodes/{r.json()['id']}").json()
-    assert stored["spec"]["exoskeleton"]["knee_torque_nm"] == 60
     assert r.json()["stamp"] == science_stamp()
     # Stored: listed newest first, read back whole, another clinician's not found.
     listed = c["alice"].get(f"{API}/episodes").json()
@@ -53,3 +48,13 @@ def test_episode(api: InProcess) -> None:
     assert anonymous.status_code == 401  # the token first: no route's parameters for nobody
     assert c["bob"].get(f"{API}/episodes/{r.json()['id']}").status_code == 404
     assert c["bob"].get(f"{API}/episodes").json() == []
+
+
+def test_an_episode_walks_the_devices_motor_limits(api: InProcess) -> None:
+    """A 60 N m knee gives 60 (the default device's knee peaks near 190), and the stored
+    spec says which device walked."""
+    c = api.clients
+    r = c["alice"].post(f"{API}/episodes", json={"n_steps": 2, "knee_torque_nm": 60})
+    assert r.json()["peak_torque_nm"]["knee"] == pytest.approx(60.0, rel=0.01)
+    stored = c["alice"].get(f"{API}/episodes/{r.json()['id']}").json()
+    assert stored["spec"]["exoskeleton"]["knee_torque_nm"] == 60
