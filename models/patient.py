@@ -104,6 +104,10 @@ class Exoskeleton:
         return self.pelvis_kg + 2 * (self.thigh_kg + self.shank_kg + self.foot_kg + self.crutch_kg)
 
 
+DEFAULT_DEVICE = Exoskeleton()
+"""The device an episode or a job walks in unless a request gives its motors' limits."""
+
+
 @dataclass(frozen=True)
 class Terrain:
     """An uphill plane rising along +x at ``slope_deg`` degrees (0-20), friction coefficient."""

@@ -28,7 +28,7 @@ from exogait.models.limits import (
     MAX_WEIGHT,
     ROLLOUTS_RANGE,
 )
-from exogait.models.patient import TORQUE_LIMIT_RANGE_NM, Exoskeleton, Patient
+from exogait.models.patient import DEFAULT_DEVICE, TORQUE_LIMIT_RANGE_NM, Exoskeleton, Patient
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 
@@ -57,7 +57,6 @@ KneeTorque = Annotated[
     Field(ge=TORQUE_LIMIT_RANGE_NM[0], le=TORQUE_LIMIT_RANGE_NM[1],
           description="the device's knee motor peak torque, N m"),
 ]  # fmt: skip
-DEVICE = Exoskeleton()
 
 
 class Weights(Strict):
@@ -89,8 +88,8 @@ class EpisodeParams(Strict):
     fixed_step_m: FixedStep | None = None
     weights: Weights = DEFAULT_WEIGHTS
     cost_form: Literal["normalised", "paper"] = "normalised"
-    hip_torque_nm: HipTorque = DEVICE.hip_torque_nm
-    knee_torque_nm: KneeTorque = DEVICE.knee_torque_nm
+    hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
+    knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
 
 
 class LearnParams(Strict):
@@ -110,8 +109,8 @@ class LearnParams(Strict):
     lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
     weights: Weights = DEFAULT_WEIGHTS
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
-    hip_torque_nm: HipTorque = DEVICE.hip_torque_nm
-    knee_torque_nm: KneeTorque = DEVICE.knee_torque_nm
+    hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
+    knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
 
 
 def cost_weights(weights: Weights) -> CostWeights:

@@ -211,8 +211,6 @@ PatientHeightOption = Annotated[
     ),
 ]
 SlopeOption = Annotated[float, typer.Option("--slope", help="Uphill slope, degrees (0-20).")]
-DEVICE = Exoskeleton()
-"""The device a command walks in unless told its motors' limits."""
 _TORQUES = f"{TORQUE_LIMIT_RANGE_NM[0]:g}-{TORQUE_LIMIT_RANGE_NM[1]:g}"
 HipTorqueOption = Annotated[
     float,

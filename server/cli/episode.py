@@ -16,9 +16,8 @@ from exogait.models.limits import (
     MAX_FIXED_STEP_M,
     MAX_SEED,
 )
-from exogait.models.patient import Patient
+from exogait.models.patient import DEFAULT_DEVICE, Patient
 from exogait.server.cli.common import (
-    DEVICE,
     KT_LIMITS,
     HipTorqueOption,
     KneeTorqueOption,
@@ -68,8 +67,8 @@ def episode(
     ] = None,
     patient_mass: PatientMassOption = 75.0,
     patient_height: PatientHeightOption = 1.75,
-    hip_torque: HipTorqueOption = DEVICE.hip_torque_nm,
-    knee_torque: KneeTorqueOption = DEVICE.knee_torque_nm,
+    hip_torque: HipTorqueOption = DEFAULT_DEVICE.hip_torque_nm,
+    knee_torque: KneeTorqueOption = DEFAULT_DEVICE.knee_torque_nm,
     weights: WeightsOption = None,
     paper_cost: Annotated[
         bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")

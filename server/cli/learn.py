@@ -17,10 +17,9 @@ from exogait.models.limits import (
     MAX_UPDATES,
     ROLLOUTS_RANGE,
 )
-from exogait.models.patient import Patient
+from exogait.models.patient import DEFAULT_DEVICE, Patient
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.server.cli.common import (
-    DEVICE,
     KT_LIMITS,
     HipTorqueOption,
     KneeTorqueOption,
@@ -123,8 +122,8 @@ def learn(
     weights: WeightsOption = None,
     patient_mass: PatientMassOption = 75.0,
     patient_height: PatientHeightOption = 1.75,
-    hip_torque: HipTorqueOption = DEVICE.hip_torque_nm,
-    knee_torque: KneeTorqueOption = DEVICE.knee_torque_nm,
+    hip_torque: HipTorqueOption = DEFAULT_DEVICE.hip_torque_nm,
+    knee_torque: KneeTorqueOption = DEFAULT_DEVICE.knee_torque_nm,
     seed: Annotated[
         int, typer.Option("--seed", help=f"Seed of the PI^2 exploration, 0-{MAX_SEED}.")
     ] = 0,
