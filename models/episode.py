@@ -16,7 +16,7 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from exogait.models.checks import finite, integer_at_least, non_negative
+from exogait.models.checks import finite, in_range, integer_at_least, non_negative
 from exogait.models.controller import CONTROL_PERIOD_STEPS, SWING_S, GaitController, Phase, StepPlan
 from exogait.models.cost import GRAVITY_M_S2 as GRAVITY
 from exogait.models.cost import CostForm, CostWeights, StepCostInput, stable_steps, step_costs
@@ -29,11 +29,18 @@ from exogait.models.falls import (
     landing_shortfall,
     step_failure,
 )
-from exogait.models.gait import DOCUMENTED_GAIT, SwingGoal, fixed_step_goal, swing_goal
+from exogait.models.gait import (
+    DOCUMENTED_GAIT,
+    SwingGoal,
+    check_slope,
+    fixed_step_goal,
+    swing_goal,
+)
 from exogait.models.heha import HEHA, build
 from exogait.models.heha_geometry import SIDES
 from exogait.models.ik import crutch_ik, leg_ik
-from exogait.models.patient import Exoskeleton, Patient, Terrain
+from exogait.models.limits import MAX_SLOPE_ERROR_DEG
+from exogait.models.patient import FRICTION_RANGE, Exoskeleton, Patient, Terrain
 from exogait.models.sensing import read_sensors
 
 SETTLE_S = 0.6
@@ -57,13 +64,21 @@ class EpisodeSpec:
     cost_form: CostForm = "normalised"
     seed: int = 0
     crutch_jitter_m: float = 0.0
+    slope_error_deg: float = 0.0
+    """The ground's true slope less the planned ``slope_deg``, degrees: eq. (2) plans the
+    steps for ``slope_deg``, the physics walks ``terrain`` (a perturbed episode's,
+    ``models/perturbation.py``)."""
+    friction: float = Terrain().friction
+    """The ground's friction coefficient (and the feet's and crutch tips')."""
     record: bool = True
     record_every_ticks: int = RECORD_EVERY_TICKS
 
     def __post_init__(self) -> None:
         finite("k", self.k)
         finite("t", self.t)
-        Terrain(self.slope_deg)
+        check_slope(self.slope_deg)
+        in_range("slope_error_deg", self.slope_error_deg, -MAX_SLOPE_ERROR_DEG, MAX_SLOPE_ERROR_DEG)
+        in_range("friction", self.friction, *FRICTION_RANGE)
         integer_at_least("n_steps", self.n_steps, 1)
         if self.fixed_step_m is not None:
             finite("fixed_step_m", self.fixed_step_m)
@@ -71,12 +86,28 @@ class EpisodeSpec:
         non_negative("crutch_jitter_m", self.crutch_jitter_m)
         integer_at_least("record_every_ticks", self.record_every_ticks, 1)
 
+    @property
+    def terrain(self) -> Terrain:
+        """The ground the episode walks: the planned slope plus its error, and its friction."""
+        return Terrain(self.slope_deg + self.slope_error_deg, self.friction)
+
 
 @lru_cache(maxsize=16)
-def heha_for(patient: Patient, slope_deg: float, exoskeleton: Exoskeleton | None = None) -> HEHA:
+def heha_for(
+    patient: Patient,
+    slope_deg: float,
+    exoskeleton: Exoskeleton | None = None,
+    friction: float = Terrain().friction,
+) -> HEHA:
     """The compiled model of a patient in a device on a slope (the default device if None);
     cached, models are never modified."""
-    return build(patient, Terrain(slope_deg), exoskeleton)
+    return build(patient, Terrain(slope_deg, friction), exoskeleton)
+
+
+def heha_of(spec: EpisodeSpec) -> HEHA:
+    """The compiled model an episode walks: its patient and device on its ``terrain``."""
+    terrain = spec.terrain
+    return heha_for(spec.patient, terrain.slope_deg, spec.exoskeleton, terrain.friction)
 
 
 def goal_function(spec: EpisodeSpec) -> Callable[[float], SwingGoal]:
@@ -128,7 +159,7 @@ def run_episode(
 
     ``on_tick``, if given, sees the simulation after every control tick of the steps.
     """
-    heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
+    heha = heha_of(spec)
     model = heha.model
     data = mujoco.MjData(model)
     dt = CONTROL_PERIOD_STEPS * model.opt.timestep

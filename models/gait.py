@@ -50,10 +50,16 @@ def step_length(k: float, t: float, z_com_m: float) -> float:
     return k / (z * Z_COM_UNIT_PER_M) + t
 
 
+def check_slope(slope_deg: float) -> float:
+    """A slope a gait may be planned for, degrees: 0 to ``MAX_SLOPE_DEG`` (the ground a
+    perturbed episode walks may differ, ``patient.TERRAIN_SLOPE_RANGE_DEG``)."""
+    return in_range("slope_deg", slope_deg, 0.0, MAX_SLOPE_DEG)
+
+
 def step_height(g_m: float, slope_deg: float) -> float:
     """Step height h in metres on a slope of ``slope_deg`` degrees, eq. (2): h = g tan(theta)."""
     g = finite("g_m", g_m)
-    theta = in_range("slope_deg", slope_deg, 0.0, MAX_SLOPE_DEG)
+    theta = check_slope(slope_deg)
     return g * math.tan(math.radians(theta))
 
 

@@ -29,6 +29,11 @@ MAX_CRUTCH_JITTER_M: float = 0.05
 """Largest SD of the pilot's crutch placement, m. The gait is tested with 1-5 mm; 5 cm is
 already a crutch planted a hand's width off, more would test falls, not the gait."""
 
+MAX_SLOPE_ERROR_DEG: float = 5.0
+"""Largest error of a perturbed episode's slope, degrees (``models/perturbation.py``): the
+ground's true slope is the planned one give or take this. The issue's certification uses 2;
+more than 5 is another slope, not an error in measuring one."""
+
 Z_COM_RANGE_M: tuple[float, float] = (0.3, 1.5)
 """A plausible height (m) of the CoM above the stance ankle, for eq. (1) given by hand: the
 HEHA's is 0.80-0.84 m for a 1.75 m patient. A value outside it is most likely Z_com typed in

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from exogait.models.checks import finite, in_range
+from exogait.models.checks import in_range
 from exogait.models.gait import MAX_SLOPE_DEG
+from exogait.models.limits import MAX_SLOPE_ERROR_DEG
 
 # Winter (2009): segment lengths / H.
 THIGH_LENGTH_PER_H = 0.245  # hip (greater trochanter) to knee: 0.530 - 0.285
@@ -38,6 +39,12 @@ MASS_RANGE_KG = (35.0, 150.0)
 HEIGHT_RANGE_M = (1.40, 2.10)
 TORQUE_LIMIT_RANGE_NM = (10.0, 1000.0)
 """The hip and knee motors' peak torque a device may be given, N m."""
+FRICTION_RANGE = (0.1, 2.0)
+"""A terrain's sliding friction coefficient (between the ground and the feet or crutch tips)."""
+TERRAIN_SLOPE_RANGE_DEG = (-MAX_SLOPE_ERROR_DEG, MAX_SLOPE_DEG + MAX_SLOPE_ERROR_DEG)
+"""The slopes a terrain may have, degrees. A gait is planned for 0 to ``MAX_SLOPE_DEG``
+(``gait.check_slope``); the ground a perturbed episode walks (``models/perturbation.py``) may
+be off by up to ``MAX_SLOPE_ERROR_DEG`` either way: slightly downhill under a flat plan."""
 
 
 @dataclass(frozen=True)
@@ -110,12 +117,12 @@ DEFAULT_DEVICE = Exoskeleton()
 
 @dataclass(frozen=True)
 class Terrain:
-    """An uphill plane rising along +x at ``slope_deg`` degrees (0-20), friction coefficient."""
+    """A plane rising along +x at ``slope_deg`` degrees (``TERRAIN_SLOPE_RANGE_DEG``: uphill,
+    or a few degrees downhill if negative), friction coefficient."""
 
     slope_deg: float = 0.0
     friction: float = 0.9
 
     def __post_init__(self) -> None:
-        in_range("slope_deg", self.slope_deg, 0.0, MAX_SLOPE_DEG)
-        finite("friction", self.friction)
-        in_range("friction", self.friction, 0.1, 2.0)
+        in_range("slope_deg", self.slope_deg, *TERRAIN_SLOPE_RANGE_DEG)
+        in_range("friction", self.friction, *FRICTION_RANGE)

@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from exogait.models.episode import EpisodeResult, EpisodeSpec, heha_for, run_episode
+from exogait.models.episode import EpisodeResult, EpisodeSpec, heha_of, run_episode
 
 JOINTS = ("hip_r", "knee_r", "hip_l", "knee_l")
 
@@ -31,7 +31,7 @@ def gait_cycle_of(result: EpisodeResult) -> GaitCycle:
     spec = result.spec
     if spec.n_steps != 2 or result.motion is None or spec.record_every_ticks != 1:
         raise ValueError("gait_cycle_of needs the result of a cycle_spec episode")
-    heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
+    heha = heha_of(spec)
     motion = result.motion
     t = np.round(motion.t - motion.t[0], 9)  # s: 0.01, not 0.010000000000000009
     angles = {j: motion.qpos[:, heha.qpos_adr[j]].copy() for j in JOINTS}

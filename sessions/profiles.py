@@ -19,8 +19,8 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from exogait.models.cost import CostWeights
+from exogait.models.gait import check_slope
 from exogait.models.learning import LearnSpec
-from exogait.models.patient import Terrain
 from exogait.sessions import audit, jobs, patients, validate
 from exogait.sessions.db import Database
 from exogait.sessions.errors import Conflict, Invalid, NotFound
@@ -134,7 +134,7 @@ def create_version(
         "slope_deg": validate.number("slope_deg", slope_deg),
     }
     try:
-        Terrain(values["slope_deg"])
+        check_slope(values["slope_deg"])
     except ValueError as exc:
         raise validate.model_error(exc) from None
     w = _weights(weights)

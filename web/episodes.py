@@ -15,7 +15,7 @@ from collections.abc import Callable
 import mujoco
 
 from exogait.models.controller import CONTROL_PERIOD_STEPS
-from exogait.models.episode import EpisodeResult, EpisodeSpec, heha_for, run_episode
+from exogait.models.episode import EpisodeResult, EpisodeSpec, heha_of, run_episode
 from exogait.web.playback import Track
 from exogait.web.scene import Pose
 
@@ -79,7 +79,7 @@ class EpisodeWorker:
             self._walk(spec, generation)
 
     def _walk(self, spec: EpisodeSpec, generation: int) -> None:
-        heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
+        heha = heha_of(spec)
         dt = CONTROL_PERIOD_STEPS * heha.model.opt.timestep
         com_adr = heha.sensor_adr["com"]
         force_adr = (heha.sensor_adr["crutch_force_r"], heha.sensor_adr["crutch_force_l"])

@@ -14,7 +14,7 @@ from exogait.models.episode import (
     SETTLE_S,
     EpisodeResult,
     EpisodeSpec,
-    heha_for,
+    heha_of,
     run_episode,
     standing_pose,
 )
@@ -64,7 +64,7 @@ def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
     episode runner's time that is physics, and the raw rate times the timestep is the most
     any runner of this model at this timestep can reach on this machine.
     """
-    heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
+    heha = heha_of(spec)
     model = heha.model
     run_episode(spec)  # warm up: the model compile and DMP fit are cached
     recorded: list[list[np.ndarray]] = []
@@ -120,7 +120,7 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
         # Physics alone: the job's simulated seconds at raw mj_step's rate (replaying every
         # episode's controls: the machine's speed drifts within minutes), shared among the
         # workers. A lower bound: it leaves out the controller and the waits at each update.
-        heha = heha_for(spec.patient, float(spec.slope_deg), spec.exoskeleton)
+        heha = heha_of(spec)
         raw_rate = raw_step_rate(heha, [controls for _, controls in walked])
     ideal = one * episodes / workers
     floor = sim / heha.model.opt.timestep / raw_rate / workers

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Annotated, NoReturn, TypeVar
 
 import typer
 
+from exogait.models import gait
 from exogait.models.cost import CostWeights
 from exogait.models.limits import MAX_WEIGHT
 from exogait.models.patient import (
@@ -24,7 +25,6 @@ from exogait.models.patient import (
     MASS_RANGE_KG,
     TORQUE_LIMIT_RANGE_NM,
     Exoskeleton,
-    Terrain,
 )
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
@@ -140,9 +140,9 @@ def request_weights(text: str | None) -> Weights:
 
 
 def check_slope(slope_deg: float) -> None:
-    """--slope as the terrain takes it (a ValueError names ``slope_deg``, for ``fail_on``):
-    checked before a request model, whose error would be worded for the API."""
-    Terrain(slope_deg=slope_deg)
+    """--slope as a gait is planned for it (a ValueError names ``slope_deg``, for
+    ``fail_on``): checked before a request model, whose error would be worded for the API."""
+    gait.check_slope(slope_deg)
 
 
 def cannot_write(option: str, path: Path, exc: OSError) -> NoReturn:

@@ -14,6 +14,7 @@ from exogait.server.cli.common import (
     SlopeOption,
     cannot_write,
     check_output,
+    check_slope,
     fail_on,
 )
 from exogait.server.outputs import replacing
@@ -30,6 +31,7 @@ def model(
 
     try:
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
+        check_slope(slope)
         terrain = Terrain(slope_deg=slope)
     except ValueError as exc:
         fail_on(exc)
