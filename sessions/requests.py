@@ -2,8 +2,9 @@
 
 The REST API's bodies (``server.api.schemas``) extend these models; the CLI and the live view fill
 them from their options and controls. Each turns into the science's spec through one function
-here: ``episode_spec`` (an ``EpisodeSpec``), ``learn_spec`` (a ``LearnSpec``), ``cost_weights``
-(the ``CostWeights`` of eq. (7)). Bounds follow the science layer: slopes 0-20 degrees, [k, t]
+here: ``episode_spec`` (an ``EpisodeSpec``), ``learn_spec`` (a ``LearnSpec``),
+``certification_check`` (a ``CertificationCheck``), ``cost_weights`` (the ``CostWeights`` of
+eq. (7)). Bounds follow the science layer: slopes 0-20 degrees, [k, t]
 within the clinician limits of ``pi2.py``.
 """
 
@@ -11,24 +12,39 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from exogait.models.certification import (
+    CERTIFICATION_STEPS,
+    DEFAULT_RUNS,
+    MAX_RUNS,
+    CertificationCheck,
+)
 from exogait.models.cost import CostWeights
 from exogait.models.episode import EpisodeSpec
 from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
 from exogait.models.learning import LearnSpec
 from exogait.models.limits import (
+    MAX_CRUTCH_JITTER_M,
     MAX_EPISODE_STEPS,
     MAX_FIXED_STEP_M,
     MAX_LAMBDA,
     MAX_SEED,
     MAX_SIGMA,
+    MAX_SLOPE_ERROR_DEG,
     MAX_UPDATES,
     MAX_VIEWED_STEPS,
     MAX_WEIGHT,
     ROLLOUTS_RANGE,
 )
-from exogait.models.patient import DEFAULT_DEVICE, TORQUE_LIMIT_RANGE_NM, Exoskeleton, Patient
+from exogait.models.patient import (
+    DEFAULT_DEVICE,
+    FRICTION_RANGE,
+    TORQUE_LIMIT_RANGE_NM,
+    Exoskeleton,
+    Patient,
+)
+from exogait.models.perturbation import DEFAULT_FRICTION_RANGE, MAX_MASS_ERROR, Perturbation
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 
@@ -113,6 +129,63 @@ class LearnParams(Strict):
     knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
 
 
+DEFAULT_PERTURBATION = Perturbation()
+"""Issue 24's perturbation: crutch placement 1 cm SD, slope +-2 deg, friction 0.7-0.9, mass
++-10 %."""
+Friction = Annotated[float, Field(ge=FRICTION_RANGE[0], le=FRICTION_RANGE[1])]
+
+
+class PerturbationParams(Strict):
+    """How far a certification's perturbed episodes may be from the planned one
+    (``models/perturbation.py``); each part 0 (or ``friction_range`` null: the planned 0.9)
+    leaves it unperturbed, but not every part."""
+
+    crutch_sd_m: Annotated[
+        float, Field(ge=0.0, le=MAX_CRUTCH_JITTER_M, description="SD of crutch placement, m")
+    ] = DEFAULT_PERTURBATION.crutch_sd_m
+    slope_error_deg: Annotated[
+        float,
+        Field(ge=0.0, le=MAX_SLOPE_ERROR_DEG,
+              description="the true slope is the planned one plus a uniform error within "
+              "+- this, degrees"),
+    ] = DEFAULT_PERTURBATION.slope_error_deg  # fmt: skip
+    # A list of two, not a tuple: strict validation takes no JSON array for a tuple.
+    friction_range: Annotated[
+        list[Friction] | None,
+        Field(min_length=2, max_length=2,
+              description="[lowest, highest] friction coefficient, uniform; null: the planned"),
+    ] = list(DEFAULT_FRICTION_RANGE)  # fmt: skip
+    mass_error: Annotated[
+        float,
+        Field(ge=0.0, lt=MAX_MASS_ERROR,
+              description="the patient's mass times a uniform factor within 1 +- this"),
+    ] = DEFAULT_PERTURBATION.mass_error  # fmt: skip
+
+    @field_validator("friction_range")
+    @classmethod
+    def _lowest_first(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None and value[0] > value[1]:
+            raise ValueError(f"the lowest friction first: {value[0]} > {value[1]}")
+        return value
+
+
+class CertificationParams(Strict):
+    """A certification: the gait ([k, t] of eq. (1)), its slope and N, the device, and how many
+    perturbed runs from which seed, perturbed how."""
+
+    k: K = DOCUMENTED_GAIT[0]
+    t: T = DOCUMENTED_GAIT[1]
+    slope_deg: Slope
+    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = CERTIFICATION_STEPS
+    hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
+    knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
+    runs: Annotated[int, Field(ge=1, le=MAX_RUNS, description="perturbed episodes")] = DEFAULT_RUNS
+    seed: Annotated[
+        int, Field(ge=0, le=MAX_SEED, description="the first run's seed; run i walks seed + i")
+    ] = 0
+    perturbation: PerturbationParams = PerturbationParams()
+
+
 def cost_weights(weights: Weights) -> CostWeights:
     """The weights of eq. (7) a request asks for."""
     return CostWeights(weights.w1, weights.w2, weights.w3)
@@ -164,3 +237,35 @@ def learn_spec(params: LearnParams, patient: Patient) -> LearnSpec:
         exoskeleton=device(params),
         seed=params.seed,
     )
+
+
+def perturbation(params: PerturbationParams) -> Perturbation:
+    """The perturbation a request asks for."""
+    friction = params.friction_range
+    return Perturbation(
+        crutch_sd_m=params.crutch_sd_m,
+        slope_error_deg=params.slope_error_deg,
+        friction_range=None if friction is None else (friction[0], friction[1]),
+        mass_error=params.mass_error,
+    )
+
+
+CERTIFICATION_FIELD_OF = {
+    "first_seed": "seed",
+    "runs": "runs",
+    "perturbation": "perturbation",
+    "mass_error": "perturbation.mass_error",
+}
+"""The request field a ``ValueError`` of ``certification_check`` is about, by the science's
+name that starts its message (the seeds past ``MAX_SEED``, a mass error past the patient
+range for this patient, a perturbation of nothing)."""
+
+
+def certification_check(params: CertificationParams, patient: Patient) -> CertificationCheck:
+    """The certification ``params`` ask for, of ``patient`` (``ValueError`` if out of range,
+    its message starting with a name of ``CERTIFICATION_FIELD_OF``)."""
+    gait = params.model_dump(
+        include={"k", "t", "slope_deg", "n_steps", "hip_torque_nm", "knee_torque_nm"}
+    )
+    base = episode_spec(EpisodeParams(**gait), patient)
+    return CertificationCheck(base, params.runs, perturbation(params.perturbation), params.seed)

@@ -322,15 +322,21 @@ def test_a_number_typed_beyond_a_sliders_range_is_refused_not_walked(
     page.context.close()
 
 
-def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_controls(
+def test_the_certification_counts_the_runs_that_walk_and_goes_stale_with_the_controls(
     live: dict, browser: Browser
 ) -> None:
     page = open_page(browser, live["url"], live["tokens"]["alice"])
     wait_for_episode(page)
-    page.get_by_role("button", name="Check with crutch jitter").click()
-    checked = re.escape(
-        "[k, t] = [1.53, 0.07] on 12 deg walked all 6 steps in 8 of 8 runs "
-        "(crutch jitter 0.002 m SD, seeds 0-7)"
+    page.get_by_role("button", name="Certify").click()
+    # How many of the 20 walk is the physics' answer (``exogait certify`` says the same).
+    checked = (
+        re.escape("[k, t] = [1.53, 0.07] on 12 deg: ")
+        + (r"\d+ of 20 walked 10 of 10, 95 % interval \d+\.\d-\d+\.\d % ")
+        + re.escape(
+            "(crutch jitter 0.01 m SD, slope error +-2 deg, friction 0.7-0.9, mass +-10 %; "
+            "seeds 0-19)"
+        )
+        + r"(; \d+ stopped short)?"  # (bold in the markdown)
     )
     patient = r"^[A-Za-z0-9][A-Za-z0-9._-]*: "  # the code of the patient shown
     expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible(timeout=SLOW_MS)
@@ -348,45 +354,41 @@ def test_the_jitter_check_counts_the_runs_that_walk_and_goes_stale_with_the_cont
     page.wait_for_timeout(1000 * SEND_BACK_QUIET_S + 500)
     k = slider_thumb(page, "k")
     k.focus()
-    k.press("ArrowRight")  # another gait: the check shown is no longer of the controls
-    stale = re.escape(". Checked for other settings: check again")
+    k.press("ArrowRight")  # another gait: the certification shown is no longer of the controls
+    stale = re.escape(". Certified for other settings: certify again")
     expect(page.get_by_text(re.compile(patient + checked + stale + "$"))).to_be_visible(
         timeout=SLOW_MS
     )
-    k.press("ArrowLeft")  # back to the gait checked
+    k.press("ArrowLeft")  # back to the gait certified
     expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible(timeout=SLOW_MS)
     page.context.close()
 
 
-def test_a_tab_walks_one_check_at_a_time_whichever_patient_it_shows(
+def test_a_tab_walks_one_certification_at_a_time_whichever_patient_it_shows(
     live: dict, browser: Browser
 ) -> None:
-    """A check still walking when another patient is chosen keeps its button disabled (no
-    second check queued beside it on the shared pool) and says so; its result is not shown."""
+    """A certification still walking when another patient is chosen keeps its button disabled
+    (none queued beside it on the shared pool) and says so; its result is not shown."""
     headers = {"Authorization": f"Bearer {live['tokens']['alice']}"}
     r = httpx.post(f"{live['url']}{API}/patients", headers=headers,
                    json={"code": "A0J1", "mass_kg": 70, "height_m": 1.7})  # fmt: skip
     assert r.status_code == 201, r.text
     page = open_page(browser, live["url"], live["tokens"]["alice"])
-    first = wait_for_episode(page)
-    steps = slider_thumb(page, "steps N")
-    steps.focus()
-    steps.press("End")  # 20 steps: 8 runs of them walk for seconds, choosing a patient does not
-    expect(steps).to_have_attribute("aria-valuenow", "20")
-    wait_for_episode(page, first)
-    check = page.get_by_role("button", name="Check with crutch jitter")
-    check.click()
-    expect(page.get_by_text("walking 8 runs on the job runner…")).to_be_visible(timeout=SLOW_MS)
+    wait_for_episode(page)
+    certify = page.get_by_role("button", name="Certify")
+    certify.click()  # 20 runs of 10 steps walk for seconds, choosing a patient does not
+    walking = re.compile(r"^walking 20 perturbed runs on the job runner… \(\d+ done\)$")
+    expect(page.get_by_text(walking)).to_be_visible(timeout=SLOW_MS)
     labelled(page, "Patient").click()
     page.get_by_role("option", name=re.compile(r"^A0J1 ")).click()
     still = page.get_by_text(
-        "the last patient's check is still walking; Check comes back when it ends"
+        "the last patient's certification is still walking; Certify comes back when it ends"
     )
     expect(still).to_be_visible(timeout=SLOW_MS)
-    expect(check).to_be_disabled()
-    expect(check).to_be_enabled(timeout=SLOW_MS)
+    expect(certify).to_be_disabled()
+    expect(certify).to_be_enabled(timeout=SLOW_MS)
     expect(still).to_be_hidden()
-    expect(page.get_by_text(re.compile(r"walked all \d+ steps in"))).to_have_count(0)
+    expect(page.get_by_text(re.compile(r"of 20 walked 10 of 10"))).to_have_count(0)
     page.context.close()
 
 

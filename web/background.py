@@ -1,4 +1,4 @@
-"""A tab's walk on the job runner beside its episodes (a jitter check, a cost landscape).
+"""A tab's walk on the job runner beside its episodes (a certification, a cost landscape).
 
 One at a time per tab, whichever patient the tab shows by the time it ends: each walk queues
 its episodes on the pool every tab and the learning jobs share, so a tab that changed patient

@@ -13,7 +13,18 @@ import typer
 
 # The modules, not their commands: a command imported here would hide its module of the same
 # name (exogait.server.cli.serve would be the function).
-from exogait.server.cli import bench, db, episode, goal, learn, model, reproduce, serve, users
+from exogait.server.cli import (
+    bench,
+    certify,
+    db,
+    episode,
+    goal,
+    learn,
+    model,
+    reproduce,
+    serve,
+    users,
+)
 from exogait.sessions.stamp import VERSION
 
 app = typer.Typer(
@@ -47,6 +58,7 @@ def root(
 app.command()(goal.goal)
 app.command()(model.model)
 app.command()(episode.episode)
+app.command()(certify.certify)
 app.command()(learn.learn)
 app.command()(serve.serve)
 app.command()(reproduce.reproduce)

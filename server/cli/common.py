@@ -45,7 +45,6 @@ OPTION_OF = {
     "height_m": "--patient-height",
     "seed": "--seed",
     "crutch_jitter_m": "--crutch-jitter",
-    "jitter_m": "--crutch-jitter",
     "runs": "--runs",
     "first_seed": "--seed",
     "k0": "--k0",
@@ -211,6 +210,12 @@ PatientHeightOption = Annotated[
     ),
 ]
 SlopeOption = Annotated[float, typer.Option("--slope", help="Uphill slope, degrees (0-20).")]
+KOption = Annotated[
+    float, typer.Option("--k", help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")
+]
+TOption = Annotated[
+    float, typer.Option("--t", help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}.")
+]
 _TORQUES = f"{TORQUE_LIMIT_RANGE_NM[0]:g}-{TORQUE_LIMIT_RANGE_NM[1]:g}"
 HipTorqueOption = Annotated[
     float,

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from exogait.models import gait
-from exogait.models.jitter import MAX_RUNS, JitterCheck
+from exogait.models.certification import MAX_RUNS, CertificationCheck
 from exogait.models.limits import (
     MAX_CRUTCH_JITTER_M,
     MAX_EPISODE_STEPS,
@@ -17,13 +17,15 @@ from exogait.models.limits import (
     MAX_SEED,
 )
 from exogait.models.patient import DEFAULT_DEVICE, Patient
+from exogait.models.perturbation import Perturbation
 from exogait.server.cli.common import (
-    KT_LIMITS,
     HipTorqueOption,
     KneeTorqueOption,
+    KOption,
     PatientHeightOption,
     PatientMassOption,
     SlopeOption,
+    TOption,
     WeightsOption,
     WorkersOption,
     check_kt,
@@ -46,13 +48,8 @@ if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that ru
 
 def episode(
     ctx: typer.Context,
-    k: Annotated[
-        float, typer.Option("--k", help=f"Gait parameter k of eq. (1), in {KT_LIMITS[0]}.")
-    ] = gait.DOCUMENTED_GAIT[0],
-    t: Annotated[
-        float,
-        typer.Option("--t", help=f"Gait parameter t of eq. (1), metres, in {KT_LIMITS[1]}."),
-    ] = gait.DOCUMENTED_GAIT[1],
+    k: KOption = gait.DOCUMENTED_GAIT[0],
+    t: TOption = gait.DOCUMENTED_GAIT[1],
     slope: SlopeOption = 12.0,
     steps: Annotated[
         int, typer.Option("--steps", help=f"Steps N of the episode, 1-{MAX_EPISODE_STEPS}.")
@@ -156,11 +153,13 @@ def episode(
         spec = episode_spec(
             params, patient, seed=seed, crutch_jitter_m=crutch_jitter, record=with_motion
         )
-        check = JitterCheck(spec, runs, crutch_jitter, seed) if runs > 1 else None
+        check = None
+        if runs > 1:
+            check = CertificationCheck(spec, runs, Perturbation.crutch_only(crutch_jitter), seed)
     except ValueError as exc:
         fail_on(exc)
     if check is not None:
-        walk_runs(check, workers, as_json)
+        walk_jittered(check, workers, as_json)
         return
     result = run_episode(spec)
     if as_json:
@@ -208,12 +207,12 @@ def print_episode(result: EpisodeResult) -> None:
         typer.echo(f"stopped: {result.fall} at t = {result.fall_time_s:.2f} s")
 
 
-def walk_runs(check: JitterCheck, workers: int | None, as_json: bool) -> None:
-    """``exogait episode --runs``: the runs of ``check``, a line each (or JSON), and how many
-    walked all N steps."""
+def walk_jittered(check: CertificationCheck, workers: int | None, as_json: bool) -> None:
+    """``exogait episode --runs``: the runs of ``check`` (crutch jitter only), a line each (or
+    JSON), and how many walked all N steps."""
     import sys
 
-    from exogait.models.jitter import walk_check
+    from exogait.models.certification import walk_runs
     from exogait.sessions.runner import EpisodePool, default_workers
 
     spec, runs = check.base, check.runs
@@ -222,13 +221,13 @@ def walk_runs(check: JitterCheck, workers: int | None, as_json: bool) -> None:
     with interruptible(lambda: "no result"), EpisodePool(workers) as pool:
         if not as_json and sys.stderr.isatty():
             typer.echo(f"walking {runs} runs on {pool.workers} worker(s)...", err=True)
-        outcome = walk_check(check, pool.walk)
+        outcome = walk_runs(check, pool.walk)
     runs_walked = list(zip(check.seeds, outcome.results, strict=True))
     if as_json:
         payload = {
             "runs": [{"seed": seed, **r.metrics()} for seed, r in runs_walked],
             "n_runs": runs,
-            "crutch_jitter_m": check.jitter_m,
+            "crutch_jitter_m": check.perturbation.crutch_sd_m,
             "walked_all_steps": outcome.walked_all_steps,
             "stamp": science_stamp(),
         }

@@ -1,5 +1,5 @@
 """The panels of one live-view tab, one task each: the patient, its profile, the gait
-controls, playback, the step table, the jitter check, learning and the cost landscape.
+controls, playback, the step table, the certification, learning and the cost landscape.
 
 A panel builds its controls where the composer (``exogait.web.session``) opens its folder and
 acts on them; what it needs of another panel (the episode the gait controls describe, the
