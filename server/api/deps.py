@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Iterator
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Annotated, Any
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
@@ -149,17 +151,25 @@ def require_job(st: State, user: User, job_id: int) -> Any:
     return found(job_store.get_job(st.db, user, job_id), "job", job_id)
 
 
+@contextmanager
+def walk_refused(too_long: str) -> Iterator[None]:
+    """A walk on the job runner that took too long (``TimeoutError``: 503 saying
+    ``too_long``) or lost a worker process (503): what the client can do about it."""
+    try:
+        yield
+    except TimeoutError:
+        raise HTTPException(503, too_long) from None
+    except BrokenProcessPool:
+        raise HTTPException(503, f"{WORKER_DIED}; try again") from None
+
+
 async def walk_on_runner(st: State, spec: EpisodeSpec) -> EpisodeResult:
     """One episode on the job runner's worker processes, beside any learning job (an episode
     is seconds of CPU that would otherwise hold the API's GIL), within ``EPISODE_TIMEOUT_S``."""
-    try:
+    with walk_refused("the episode took too long; try fewer steps"):
         [result] = await asyncio.wait_for(
             run_in_threadpool(st.jobs.walk, [spec]), timeout=EPISODE_TIMEOUT_S
         )
-    except TimeoutError:
-        raise HTTPException(503, "the episode took too long; try fewer steps") from None
-    except BrokenProcessPool:
-        raise HTTPException(503, f"{WORKER_DIED}; try again") from None
     return result
 
 

@@ -18,6 +18,7 @@ from exogait.sessions.audit import ACTIONS as AUDIT_ACTIONS
 from exogait.sessions.jobs import best_update
 from exogait.sessions.requests import (
     DEFAULT_WEIGHTS,
+    CertificationParams,
     EpisodeParams,
     K,
     LearnParams,
@@ -150,6 +151,43 @@ class EpisodeRequest(EpisodeParams):
         DatabaseId | None, Field(description="omit for a 75 kg / 1.75 m adult")
     ] = None
     n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
+
+
+class CertificationRequest(CertificationParams):
+    patient_id: Annotated[
+        DatabaseId | None, Field(description="omit for a 75 kg / 1.75 m adult")
+    ] = None
+
+
+class PerturbationOut(BaseModel):
+    crutch_sd_m: float
+    slope_error_deg: float
+    friction_range: list[float] | None
+    mass_error: float
+
+
+class SeedsOut(BaseModel):
+    first: int
+    last: int
+
+
+class CertificationOut(BaseModel):
+    """A certification (``models/certification.py``): ``walked`` of ``runs`` perturbed
+    episodes walked all ``n_steps`` steps."""
+
+    walked: int
+    runs: int
+    interval: list[float] = Field(
+        description="the Wilson score 95 % interval of walked / runs: [low, high] fractions"
+    )
+    n_steps: int
+    k: float | None
+    t: float | None
+    fixed_step_m: float | None
+    slope_deg: float = Field(description="the planned slope, degrees")
+    perturbation: PerturbationOut
+    seeds: SeedsOut = Field(description="run i walked seed first + i")
+    stamp: str
 
 
 class JobCreate(LearnParams):

@@ -5,13 +5,23 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from exogait.server.api.routes import audit, episodes, health, job_events, jobs, patients, profiles
+from exogait.server.api.routes import (
+    audit,
+    certifications,
+    episodes,
+    health,
+    job_events,
+    jobs,
+    patients,
+    profiles,
+)
 
 ROUTERS: tuple[APIRouter, ...] = (
     health.router,
     patients.router,
     profiles.router,
     episodes.router,
+    certifications.router,
     audit.router,
     jobs.router,
     job_events.router,
