@@ -18,8 +18,15 @@ import numpy as np
 
 from exogait.models.checks import finite, in_range, integer_at_least, non_negative
 from exogait.models.controller import CONTROL_PERIOD_STEPS, SWING_S, GaitController, Phase, StepPlan
+from exogait.models.cost import (
+    DEFAULT_COST_FORM,
+    CostForm,
+    CostWeights,
+    StepCostInput,
+    stable_steps,
+    step_costs,
+)
 from exogait.models.cost import GRAVITY_M_S2 as GRAVITY
-from exogait.models.cost import CostForm, CostWeights, StepCostInput, stable_steps, step_costs
 from exogait.models.effort import EffortMeter
 from exogait.models.episode_result import EpisodeResult, Motion, StepMetrics
 from exogait.models.falls import (
@@ -61,7 +68,8 @@ class EpisodeSpec:
     exoskeleton: Exoskeleton = field(default_factory=Exoskeleton)
     """The device: its masses and the hip and knee motors' torque limits."""
     weights: CostWeights = field(default_factory=CostWeights)
-    cost_form: CostForm = "normalised"
+    """The cost's weights; an eq. (7) form needs w4 = 0 (``cost.EQ7_WEIGHTS``)."""
+    cost_form: CostForm = DEFAULT_COST_FORM
     seed: int = 0
     crutch_jitter_m: float = 0.0
     slope_error_deg: float = 0.0
@@ -85,6 +93,7 @@ class EpisodeSpec:
         integer_at_least("seed", self.seed, 0)
         non_negative("crutch_jitter_m", self.crutch_jitter_m)
         integer_at_least("record_every_ticks", self.record_every_ticks, 1)
+        self.weights.check_form(self.cost_form)
 
     @property
     def terrain(self) -> Terrain:
@@ -208,6 +217,7 @@ def run_episode(
         pitches: list[float] = []
         scuff_s = 0.0
         step_start = float(data.time)
+        step_x0, impulse0, work0 = float(data.qpos[0]), meter.impulse_n_s, meter.positive_work_j
         done = False
         touching: set[int] = set()
         last_touch = {side: -1.0 for side in SIDES}
@@ -278,6 +288,9 @@ def run_episode(
                 landing_error_m=landing_error,
                 shortfall_m=shortfall,
                 swing_ground_contact_s=scuff_s,
+                crutch_impulse_n_s=meter.impulse_n_s - impulse0,
+                positive_work_j=meter.positive_work_j - work0,
+                advance_m=float(data.qpos[0]) - step_x0,
                 failure=failure,
             )
         )
@@ -287,7 +300,15 @@ def run_episode(
             break
 
     cost_inputs = [
-        StepCostInput(st.stable, st.crutch_load_n, st.pitch_variance_deg2, st.shortfall_m)
+        StepCostInput(
+            st.stable,
+            st.crutch_load_n,
+            st.pitch_variance_deg2,
+            st.shortfall_m,
+            st.crutch_impulse_n_s,
+            st.positive_work_j,
+            st.advance_m,
+        )
         for st in steps
     ]
     m = stable_steps(cost_inputs, spec.n_steps)

@@ -43,6 +43,12 @@ class StepMetrics:
     landing_error_m: float
     shortfall_m: float
     swing_ground_contact_s: float
+    crutch_impulse_n_s: float
+    """The crutches' impulse over the step, N s."""
+    positive_work_j: float
+    """The exoskeleton motors' positive work over the step, J (``effort.py``)."""
+    advance_m: float
+    """How far the trunk advanced over the step, m."""
     failure: str | None = None
 
 
@@ -92,6 +98,14 @@ class EpisodeResult:
         return self.effort.crutch_impulse_n_s / weight_n / self.trunk_advance_m
 
     @property
+    def positive_work_bw_per_m(self) -> float:
+        """The motors' positive work per metre of trunk advance and body weight (J / (N m):
+        a mechanical cost of transport); NaN if the trunk did not advance."""
+        if self.trunk_advance_m <= 0:
+            return float("nan")
+        return self.effort.positive_work_j / (self.body_mass_kg * GRAVITY) / self.trunk_advance_m
+
+    @property
     def peak_arm_push_bw(self) -> float:
         """One arm's largest push along its crutch, in the patient's own body weights (the
         arms' limit, ``Patient.arm_push_fraction``, is a fraction of it)."""
@@ -133,6 +147,8 @@ class EpisodeResult:
             "rms_torque_nm": dict(self.effort.rms_torque_nm),
             "crutch_impulse_bw_s_per_m": number(self.crutch_impulse_bw_s_per_m),
             "peak_arm_push_bw": self.peak_arm_push_bw,
+            "positive_work_j": self.effort.positive_work_j,
+            "positive_work_bw_per_m": number(self.positive_work_bw_per_m),
             "steps": [
                 {key: (number(v) if isinstance(v, float) else v) for key, v in vars(st).items()}
                 for st in self.steps

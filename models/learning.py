@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from exogait.models.checks import finite, integer_at_least, non_negative, positive
-from exogait.models.cost import CostForm, CostWeights
+from exogait.models.cost import DEFAULT_COST_FORM, CostForm, CostWeights
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.patient import Exoskeleton, Patient
 from exogait.models.pi2 import PI2
@@ -70,7 +70,7 @@ class LearnSpec:
     low: tuple[float, float] = DEFAULT_KT_LOW
     high: tuple[float, float] = DEFAULT_KT_HIGH
     weights: CostWeights = field(default_factory=CostWeights)
-    cost_form: CostForm = "normalised"
+    cost_form: CostForm = DEFAULT_COST_FORM
     patient: Patient = field(default_factory=Patient)
     exoskeleton: Exoskeleton = field(default_factory=Exoskeleton)
     """The device every episode walks in: its masses and motors' torque limits."""
@@ -133,7 +133,8 @@ class LearnSpec:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LearnSpec:
         fields = dict(data)
-        fields["weights"] = CostWeights(**fields["weights"])
+        # (specs stored before the per-metre cost had three weights and an eq. (7) form)
+        fields["weights"] = CostWeights(**{"w4": 0.0, **fields["weights"]})
         fields["patient"] = Patient(**fields["patient"])
         if "exoskeleton" in fields:  # (specs stored before it walked the default device)
             fields["exoskeleton"] = Exoskeleton(**fields["exoskeleton"])

@@ -36,7 +36,7 @@ ENV_VAR = "EXOGAIT_DATABASE_URL"
 DEFAULT_SQLITE_PATH = Path("~/.local/share/exogait/exogait.sqlite3")
 """The embedded default database, under the user's home (``~`` is expanded when used)."""
 
-REVISIONS = ("0001", "0002", "0003")
+REVISIONS = ("0001", "0002", "0003", "0004")
 """The revisions in ``migrations/versions``, oldest first (a test holds them to Alembic's own
 history): ``migrate`` judges a database's revision without loading Alembic, a third of a
 second of every command that opens the database."""

@@ -18,7 +18,7 @@ from typing import Any
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from exogait.models.cost import CostWeights
+from exogait.models.cost import WEIGHT_NAMES, CostWeights
 from exogait.models.gait import check_slope
 from exogait.models.learning import LearnSpec
 from exogait.sessions import audit, jobs, patients, validate
@@ -40,7 +40,7 @@ def snapshot(profile: Profile) -> dict[str, Any]:
         "k": profile.k,
         "t": profile.t,
         "slope_deg": profile.slope_deg,
-        "weights": [profile.w1, profile.w2, profile.w3],
+        "weights": list(profile.weights),
         "gait": profile.gait,
         "job_id": profile.job_id,
         "is_active": profile.is_active,
@@ -51,19 +51,22 @@ def _weights(value: Weights) -> CostWeights:
     if isinstance(value, CostWeights):
         return value
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - {"w1", "w2", "w3"})
-        if unknown or len(value) != 3:
-            raise Invalid(f"weights must have exactly the keys w1, w2, w3, got {sorted(value)}")
-        parts = [value["w1"], value["w2"], value["w3"]]
+        keys = set(value)
+        if keys - set(WEIGHT_NAMES) or not {"w1", "w2", "w3"} <= keys:
+            raise Invalid(
+                f"weights must have the keys w1, w2, w3 and w4 (w4 may be left out: 0), "
+                f"got {sorted(value)}"
+            )
+        parts = [value[name] for name in WEIGHT_NAMES if name in value]
     elif isinstance(value, Sequence) and not isinstance(value, str):
-        if len(value) != 3:
-            raise Invalid(f"weights must be three numbers (w1, w2, w3), got {len(value)}")
+        if len(value) not in (3, 4):
+            raise Invalid(f"weights must be four numbers (w1, w2, w3, w4), got {len(value)}")
         parts = list(value)
     else:
-        raise Invalid(f"weights must be CostWeights, (w1, w2, w3) or a mapping, got {value!r}")
+        raise Invalid(f"weights must be CostWeights, (w1, w2, w3, w4) or a mapping, got {value!r}")
     numbers = [validate.number(f"w{i + 1}", x) for i, x in enumerate(parts)]
     try:
-        return CostWeights(*numbers)
+        return CostWeights(*numbers, *([0.0] if len(numbers) == 3 else []))
     except ValueError as exc:
         raise validate.model_error(exc) from None
 
@@ -139,6 +142,11 @@ def create_version(
         raise validate.model_error(exc) from None
     w = _weights(weights)
     settings = _gait(gait)
+    if "cost_form" in settings:
+        try:
+            w.check_form(settings["cost_form"])
+        except ValueError as exc:
+            raise validate.model_error(exc) from None
     if not isinstance(activate, bool):
         raise Invalid(f"activate must be a bool, got {activate!r}")
     if job_id is not None:
@@ -180,6 +188,7 @@ def create_version(
             w1=w.w1,
             w2=w.w2,
             w3=w.w3,
+            w4=w.w4,
             gait=settings,
             job_id=job_id,
             created_by=actor.id,
@@ -315,7 +324,7 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
         t=t,
         slope_deg=spec.slope_deg,
         weights=spec.weights,
-        gait={"n_steps": spec.n_steps, "fixed_step_m": None},
+        gait={"n_steps": spec.n_steps, "fixed_step_m": None, "cost_form": spec.cost_form},
         job_id=job_id,
         activate=activate,
     )

@@ -3,16 +3,16 @@
 The REST API's bodies (``server.api.schemas``) extend these models; the CLI and the live view fill
 them from their options and controls. Each turns into the science's spec through one function
 here: ``episode_spec`` (an ``EpisodeSpec``), ``learn_spec`` (a ``LearnSpec``),
-``certification_check`` (a ``CertificationCheck``), ``cost_weights`` (the ``CostWeights`` of
-eq. (7)). Bounds follow the science layer: slopes 0-20 degrees, [k, t]
+``certification_check`` (a ``CertificationCheck``), ``cost_weights`` (the cost's
+``CostWeights``). Bounds follow the science layer: slopes 0-20 degrees, [k, t]
 within the clinician limits of ``pi2.py``.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from exogait.models.certification import (
     CERTIFICATION_STEPS,
@@ -20,7 +20,7 @@ from exogait.models.certification import (
     MAX_RUNS,
     CertificationCheck,
 )
-from exogait.models.cost import CostWeights
+from exogait.models.cost import DEFAULT_COST_FORM, CostForm, CostWeights, default_weights
 from exogait.models.episode import EpisodeSpec
 from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
 from exogait.models.learning import LearnSpec
@@ -76,25 +76,61 @@ KneeTorque = Annotated[
 
 
 class Weights(Strict):
-    """Weights of eq. (7): falls, crutch load, trunk pitch variance; all three or none (the
-    default, a third each): one given alone would leave the other two silently a third."""
+    """The cost's weights: w1 falls, w2 crutches, w3 trunk pitch variance, w4 joint work (the
+    per-metre cost's only). All of them or none (the cost form's default, ``default_weights``):
+    one given alone would leave the others silently at their defaults. w4 is required with the
+    per-metre cost and must be left out (or 0) with eq. (7)."""
 
     w1: Weight
     w2: Weight
     w3: Weight
+    w4: Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)] | None = None
 
     @model_validator(mode="after")
     def _not_all_zero(self) -> Weights:
-        if self.w1 + self.w2 + self.w3 <= 0:
-            raise ValueError("weights w1, w2, w3 must not all be zero")
+        if self.w1 + self.w2 + self.w3 + (self.w4 or 0.0) <= 0:
+            raise ValueError("weights w1, w2, w3, w4 must not all be zero")
         return self
 
 
-DEFAULT_WEIGHTS = Weights(w1=1 / 3, w2=1 / 3, w3=1 / 3)
-"""The weights of a request that gives none: a third each."""
+CostFormField = Annotated[
+    CostForm,
+    Field(description="per_metre (the default): falls, crutch impulse, pitch variance and "
+          "joint work per metre walked; normalised or paper: eq. (7)"),
+]  # fmt: skip
 
 
-class EpisodeParams(Strict):
+class Costed(Strict):
+    """A request rated by a cost: its form and weights (None: the form's default)."""
+
+    cost_form: CostFormField = DEFAULT_COST_FORM
+    weights: Weights | None = None
+
+    @field_validator("weights")
+    @classmethod
+    def _weights_fit_the_form(cls, weights: Weights | None, info: ValidationInfo) -> Weights | None:
+        # (cost_form is declared first: it is checked, and in info.data, before the weights)
+        if "cost_form" in info.data:
+            check_weights(weights, info.data["cost_form"])
+        return weights
+
+
+def check_weights(weights: Weights | None, form: CostForm) -> None:
+    """Refuse weights that do not fit the cost ``form`` (ValueError, naming the field)."""
+    if weights is None:
+        return
+    if form == "per_metre" and weights.w4 is None:
+        raise ValueError(
+            "w4 (joint work) is required with the per-metre cost (0 leaves the term out)"
+        )
+    if form != "per_metre" and weights.w4:
+        raise ValueError(
+            f"w4 (joint work) is a term of the per-metre cost only; eq. (7) ({form}) "
+            f"has none, got {weights.w4:g}"
+        )
+
+
+class EpisodeParams(Costed):
     """One episode's gait and terrain: [k, t] of eq. (1) or a fixed step, the slope, N."""
 
     k: K = DOCUMENTED_GAIT[0]
@@ -102,13 +138,11 @@ class EpisodeParams(Strict):
     slope_deg: Slope = 12.0
     n_steps: Annotated[int, Field(ge=1, le=MAX_VIEWED_STEPS)] = 6
     fixed_step_m: FixedStep | None = None
-    weights: Weights = DEFAULT_WEIGHTS
-    cost_form: Literal["normalised", "paper"] = "normalised"
     hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
     knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
 
 
-class LearnParams(Strict):
+class LearnParams(Costed):
     """A PI^2 job: the start [k0, t0], the episode every rollout walks and PI^2's settings."""
 
     k0: K
@@ -123,7 +157,6 @@ class LearnParams(Strict):
         Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
     ] = [0.25, 0.09]
     lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
-    weights: Weights = DEFAULT_WEIGHTS
     seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
     hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
     knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
@@ -186,9 +219,11 @@ class CertificationParams(Strict):
     perturbation: PerturbationParams = PerturbationParams()
 
 
-def cost_weights(weights: Weights) -> CostWeights:
-    """The weights of eq. (7) a request asks for."""
-    return CostWeights(weights.w1, weights.w2, weights.w3)
+def cost_weights(weights: Weights | None, form: CostForm = DEFAULT_COST_FORM) -> CostWeights:
+    """The cost weights a request asks for: its own, or the form's default if it gives none."""
+    if weights is None:
+        return default_weights(form)
+    return CostWeights(weights.w1, weights.w2, weights.w3, weights.w4 or 0.0)
 
 
 def device(params: EpisodeParams | LearnParams) -> Exoskeleton:
@@ -213,7 +248,7 @@ def episode_spec(
         fixed_step_m=params.fixed_step_m,
         patient=patient,
         exoskeleton=device(params),
-        weights=cost_weights(params.weights),
+        weights=cost_weights(params.weights, params.cost_form),
         cost_form=params.cost_form,
         seed=seed,
         crutch_jitter_m=crutch_jitter_m,
@@ -232,7 +267,8 @@ def learn_spec(params: LearnParams, patient: Patient) -> LearnSpec:
         n_updates=params.n_updates,
         sigma=(params.sigma[0], params.sigma[1]),
         lam=params.lam,
-        weights=cost_weights(params.weights),
+        weights=cost_weights(params.weights, params.cost_form),
+        cost_form=params.cost_form,
         patient=patient,
         exoskeleton=device(params),
         seed=params.seed,

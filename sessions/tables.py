@@ -229,6 +229,7 @@ class Profile(Base):
     w1: Mapped[float]
     w2: Mapped[float]
     w3: Mapped[float]
+    w4: Mapped[float] = mapped_column(server_default="0")  # 0 for versions of eq. (7)'s days
     gait: Mapped[dict[str, Any]]
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id"))
     created_by: Mapped[int] = mapped_column(ForeignKey("users.id"))
@@ -237,8 +238,8 @@ class Profile(Base):
     is_active: Mapped[bool] = mapped_column(Boolean)
 
     @property
-    def weights(self) -> tuple[float, float, float]:
-        return (self.w1, self.w2, self.w3)
+    def weights(self) -> tuple[float, float, float, float]:
+        return (self.w1, self.w2, self.w3, self.w4)
 
     def __repr__(self) -> str:
         return (

@@ -12,10 +12,11 @@ from test_cli import exogait, strict_json
 from exogait.server.cli.common import json_text
 
 
-def test_weights_default_reads_as_a_third_each() -> None:
+def test_weights_default_reads_as_fractions_per_cost() -> None:
     for command in ("episode", "learn"):
         text = " ".join(exogait(command, "--help").stdout.split())
-        assert "[default: (1/3 each)]" in text and "0.333" not in text
+        assert "[default: (1/4 each per metre, 1/3 each (w4 = 0) for eq. (7))]" in text, text
+        assert "0.333" not in text and "[default: per_metre]" in text
 
 
 @pytest.mark.parametrize("command", ["episode", "learn"])
@@ -23,12 +24,12 @@ def test_weights_are_capped_as_the_api_caps_them(command: str) -> None:
     from exogait.models.limits import MAX_WEIGHT
 
     args = ["--k0", "2", "--t0", "0.1"] if command == "learn" else ["--steps", "1"]
-    out = exogait(command, *args, "--weights", "1e308,1e308,1e308", "--json")
+    out = exogait(command, *args, "--weights", "1e308,1e308,1e308,1e308", "--json")
     assert out.exit_code == 2, out.stdout
     assert out.stderr.startswith("error: --weights"), out.stderr
     assert f"{MAX_WEIGHT:g}" in out.stderr and len(out.stderr.strip().splitlines()) == 1
     out = exogait(
-        "episode", "--steps", "1", "--weights", f"{MAX_WEIGHT:g},0,{MAX_WEIGHT:g}", "--json"
+        "episode", "--steps", "1", "--weights", f"{MAX_WEIGHT:g},0,{MAX_WEIGHT:g},0", "--json"
     )
     assert out.exit_code == 0, out.stderr
     assert strict_json(out.stdout)["m"] in (0, 1)

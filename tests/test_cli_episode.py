@@ -81,11 +81,15 @@ def test_episode_bad_input_is_one_line_exit_2(args: list[str], option: str) -> N
         # API's): the slope as the terrain checks it, the weights as the cost does.
         (["--slope", "25"], "--slope must be in [0, 20], got 25"),
         (["--slope", "nan"], "--slope must be finite, got nan"),
-        (["--weights", "0,0,0"], "--weights w1, w2, w3 must not all be zero"),
-        (["--weights", "101,1,1"], "--weights: w1 must be in [0, 100], got 101"),
+        (["--weights", "0,0,0,0"], "--weights w1, w2, w3, w4 must not all be zero"),
+        (["--weights", "101,1,1,1"], "--weights: w1 must be in [0, 100], got 101"),
+        (["--weights", "1,1,1,-1"], "--weights: w4 must be in [0, 100], got -1"),
+        (["--weights", "1,1,1"], "--weights: the per-metre cost takes four weights w1,w2,w3,w4"),
+        (["--cost", "paper", "--weights", "1,1,1,1"], "--weights: w4 (joint work) is a term"),
+        (["--cost", "eq7"], "--cost must be one of per_metre, normalised, paper, got 'eq7'"),
         (["--steps", "20"], "--steps must be in [1, 12], got 20"),  # the live view's 20: no
         # Two at fault: the first in the order the science checks them.
-        (["--slope", "25", "--weights", "1,1"], "--weights must be three numbers w1,w2,w3"),
+        (["--slope", "25", "--weights", "1,1"], "--weights must be four numbers w1,w2,w3,w4"),
         (["--weights", "1,1", "--patient-mass", "400"], "--patient-mass must be in [35, 150]"),
     ],
 )

@@ -68,14 +68,14 @@ def test_learn_bad_input_is_one_line_exit_2(args: list[str], option: str) -> Non
         (["--t0", "-inf"], "--t0 must be finite, got -inf"),
         (["--sigma", "0,0"], "--sigma must not be all zero (no exploration), got (0.0, 0.0)"),
         (["--slope", "25"], "--slope must be in [0, 20], got 25"),
-        (["--weights", "1,1"], "--weights must be three numbers w1,w2,w3, got '1,1'"),
+        (["--weights", "1,1"], "--weights must be four numbers w1,w2,w3,w4 (three for eq. (7))"),
         (["--patient-height", "0.5"], "--patient-height must be in [1.4, 2.1], got 0.5"),
         # Two at fault: the first in the order the science checks them.
         (["--k0", "9", "--sigma", "0,0"], "--sigma must not be all zero"),
         (["--k0", "9", "--slope", "25"], "--k0 must be within the bounds"),
-        (["--k0", "9", "--weights", "1,1"], "--weights must be three numbers"),
+        (["--k0", "9", "--weights", "1,1"], "--weights must be four numbers"),
         (["--k0", "9", "--patient-mass", "400"], "--patient-mass must be in [35, 150]"),
-        (["--weights", "1,1", "--patient-mass", "400"], "--weights must be three numbers"),
+        (["--weights", "1,1", "--patient-mass", "400"], "--weights must be four numbers"),
     ],
 )
 def test_learn_errors_are_worded_as_the_cli_words_them(args: list[str], message: str) -> None:

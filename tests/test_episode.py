@@ -173,3 +173,18 @@ def test_a_step_back_down_the_slope_is_not_stable() -> None:
     assert result.m == 0
     assert result.steps[0].shortfall_m > 0
     assert "behind the stance foot" in result.fall
+
+
+def test_the_steps_per_metre_inputs_add_up_to_the_episodes() -> None:
+    """Each step's crutch impulse, motor work and trunk advance (the per-metre cost's inputs)
+    add up to the episode's: nothing is counted twice or lost between steps."""
+    r = run_episode(EpisodeSpec(n_steps=3, slope_deg=6.0, record=False))
+    assert r.m == 3
+    impulse = sum(st.crutch_impulse_n_s for st in r.steps)
+    assert impulse == pytest.approx(r.effort.crutch_impulse_n_s, rel=1e-9)
+    assert sum(st.positive_work_j for st in r.steps) == pytest.approx(
+        r.effort.positive_work_j, rel=1e-9
+    )
+    assert sum(st.advance_m for st in r.steps) == pytest.approx(r.trunk_advance_m, rel=1e-9)
+    assert all(st.positive_work_j > 0 and st.advance_m > 0 for st in r.steps)
+    assert r.metrics()["positive_work_bw_per_m"] == pytest.approx(r.positive_work_bw_per_m)

@@ -27,6 +27,9 @@ def step(index: int, stable: bool, load_n: float, vp: float) -> StepMetrics:
         landing_error_m=math.nan if not stable else 0.01,
         shortfall_m=0.0 if stable else 0.02,
         swing_ground_contact_s=0.0,
+        crutch_impulse_n_s=60.0,
+        positive_work_j=20.0,
+        advance_m=0.08,
         failure=None if stable else "pelvis too low",
     )
 
@@ -45,7 +48,9 @@ def result(steps: list[StepMetrics]) -> EpisodeResult:
         sim_time_s=7.0,
         motion=None,
         swing_paths=[],
-        effort=Effort({"hip": 90.0, "knee": 80.0}, {"hip": 30.0, "knee": 20.0}, 700.0, 250.0),
+        effort=Effort(
+            {"hip": 90.0, "knee": 80.0}, {"hip": 30.0, "knee": 20.0}, 700.0, 250.0, 180.0
+        ),
     )
 
 
@@ -62,7 +67,7 @@ def test_metrics_turn_what_is_not_a_number_into_null() -> None:
     assert data["mean_crutch_load_n"] is None and data["mean_pitch_variance_deg2"] is None
     assert data["steps"][0]["lean_m"] is None and data["steps"][0]["landing_error_m"] is None
     assert data["step_costs"] == [0.1, 0.7, 0.7]
-    assert (data["n_steps"], data["m"], data["cost_form"]) == (3, 0, "normalised")
+    assert (data["n_steps"], data["m"], data["cost_form"]) == (3, 0, "per_metre")
 
 
 def test_metrics_are_json_ready() -> None:

@@ -199,7 +199,8 @@ def test_the_migrated_template_is_what_migrate_gives_an_empty_database(
 
 
 def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str) -> None:
-    """Rows made before stamps keep none (NULL); the downgrade goes back to 0001 cleanly."""
+    """Rows made before stamps keep none (NULL), profiles of eq. (7)'s days w4 = 0; the
+    downgrade goes back to 0001 cleanly."""
     from alembic import command
 
     engine = dbmod.make_engine(db_url)
@@ -224,13 +225,29 @@ def test_a_database_of_the_first_revision_upgrades_keeping_its_rows(db_url: str)
                     "VALUES (7, 1, '{}', '{}', CURRENT_TIMESTAMP)"
                 )
             )
+            connection.execute(
+                text(
+                    "INSERT INTO patients (id, owner_id, code, mass_kg, height_m, notes, "
+                    "created_at) VALUES (3, 1, 'P', 70, 1.7, '', CURRENT_TIMESTAMP)"
+                )
+            )
+            connection.execute(
+                text(
+                    "INSERT INTO profiles (id, patient_id, version, k, t, slope_deg, w1, w2, w3, "
+                    "gait, created_by, created_at, is_active) VALUES (5, 3, 1, 1.5, 0.1, 12, "
+                    "0.5, 0.25, 0.25, '{}', 1, CURRENT_TIMESTAMP, true)"
+                )
+            )
         migrate(db_url)
         assert schema.current_revision(db_url) == dbmod.HEAD_REVISION
         with engine.connect() as connection:
             assert connection.execute(text("SELECT id, stamp FROM episodes")).all() == [(7, None)]
+            weights = connection.execute(text("SELECT w1, w2, w3, w4 FROM profiles")).all()
+            assert weights == [(0.5, 0.25, 0.25, 0.0)]
         to("0001", command.downgrade)
         assert "landscapes" not in inspect(engine).get_table_names()
         assert "stamp" not in {c["name"] for c in inspect(engine).get_columns("episodes")}
+        assert "w4" not in {c["name"] for c in inspect(engine).get_columns("profiles")}
         with engine.connect() as connection:
             assert connection.execute(text("SELECT id FROM episodes")).all() == [(7,)]
     finally:
@@ -707,7 +724,7 @@ def test_profiles_are_append_only_with_one_active_version(db: Database) -> None:
     old = profiles.get_version(db, alice, patient.id, 2)
     for name in ("id", "k", "t", "slope_deg", "gait", "created_at", "created_by", "job_id"):
         assert getattr(old, name) == getattr(v2, name)
-    assert old.weights == (0.5, 0.25, 0.25) and old.gait == GAIT
+    assert old.weights == (0.5, 0.25, 0.25, 0.0) and old.gait == GAIT
     assert profiles.get_profile(db, alice, v3.id).version == 3
     assert profiles.get_version(db, alice, patient.id, 9) is None
     with pytest.raises(NotFound, match="version 9"):
@@ -746,7 +763,7 @@ def test_profile_audit_records_create_and_activate(db: Database) -> None:
         ("activate", v1.id, root.id),
     ]
     assert entries[0].old is None
-    assert entries[0].new["k"] == 1.5 and entries[0].new["weights"] == [0.5, 0.25, 0.25]
+    assert entries[0].new["k"] == 1.5 and entries[0].new["weights"] == [0.5, 0.25, 0.25, 0.0]
     assert entries[0].new["gait"] == GAIT and entries[0].new["version"] == 1
     assert (entries[1].old, entries[1].new) == ({"active_version": None}, {"active_version": 1})
     assert (entries[3].old, entries[3].new) == ({"active_version": 1}, {"active_version": 2})

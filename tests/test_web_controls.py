@@ -64,8 +64,11 @@ def test_a_request_refused_says_so_in_the_validators_words() -> None:
     """What the request models refuse reads as the REST API's validators word it, not as
     pydantic's report (the model's name, the input, a web address)."""
     with pytest.raises(ValueError) as zero:
-        requested(Weights, w1=0.0, w2=0.0, w3=0.0)
-    assert str(zero.value) == "weights w1, w2, w3 must not all be zero"
+        requested(Weights, w1=0.0, w2=0.0, w3=0.0, w4=0.0)
+    assert str(zero.value) == "weights w1, w2, w3, w4 must not all be zero"
+    with pytest.raises(ValueError) as w4:
+        requested(EpisodeParams, weights={"w1": 1.0, "w2": 0.0, "w3": 0.0})
+    assert str(w4.value).startswith("w4 (joint work) is required with the per-metre cost")
     with pytest.raises(ValueError) as bound:
         requested(EpisodeParams, k=9.0)
     assert str(bound.value) == "k: Input should be less than or equal to 3"

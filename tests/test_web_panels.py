@@ -23,8 +23,6 @@ from exogait.web.panels.gait import GaitPanel
 from exogait.web.panels.learning import LearningPanel
 from exogait.web.panels.tab import Tab
 
-THIRD = round(1 / 3, 2)  # the weight sliders' start
-
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[viser.ViserServer]:
@@ -51,15 +49,23 @@ def test_the_gait_controls_describe_the_episode_the_page_walked(tab: Tab) -> Non
     gait = GaitPanel(tab, lambda: heavy, on_change=lambda: pytest.fail("not opened"))
     assert gait.episode_spec() == EpisodeSpec(
         k=1.53, t=0.07, slope_deg=12.0, n_steps=6, fixed_step_m=None, patient=heavy,
-        weights=CostWeights(THIRD, THIRD, THIRD), record=True,
+        weights=CostWeights(), cost_form="per_metre", record=True,
     )  # fmt: skip
     gait.fixed.value, gait.n_steps.value = True, 20  # the page walks more steps than the API
     spec = gait.episode_spec()
     assert spec.fixed_step_m == 0.15 and spec.n_steps == 20 and spec.record
-    gait.w1.value = gait.w2.value = gait.w3.value = 0.0
+    gait.w1.value = gait.w2.value = gait.w3.value = gait.w4.value = 0.0
     with pytest.raises(ValueError) as zero:
         gait.episode_spec()
-    assert str(zero.value) == "weights w1, w2, w3 must not all be zero"  # "Cannot walk: ..."
+    assert str(zero.value) == "weights w1, w2, w3, w4 must not all be zero"  # "Cannot walk: ..."
+    gait.w4.value = 0.5
+    gait.cost.value = "eq. (7), normalised"  # eq. (7) has no joint-work term: w4 is left out
+    with pytest.raises(ValueError) as zero:
+        gait.episode_spec()
+    assert str(zero.value) == "weights w1, w2, w3, w4 must not all be zero"
+    gait.w1.value = 0.5
+    assert gait.episode_spec().weights == CostWeights(0.5, 0.0, 0.0, 0.0)
+    assert gait.episode_spec().cost_form == "normalised"
     gait.w2.value = 1.0
     gait.k.value = 5.0  # typed in the box beside the slider: the slider's words come first
     with pytest.raises(ValueError, match=re.escape("k must be in [0.5, 3], got 5")):
@@ -70,13 +76,15 @@ def test_the_gait_controls_describe_the_episode_the_page_walked(tab: Tab) -> Non
 
 def test_a_profile_put_on_the_gait_controls_says_what_it_could_not_show(tab: Tab) -> None:
     gait = GaitPanel(tab, Patient, on_change=lambda: pytest.fail("not opened"))
-    profile: Any = SimpleNamespace(k=1.7, t=0.05, slope_deg=6.0, weights=[2.0, 1.0, 1.0],
+    # saved before the per-metre cost: eq. (7)'s weights (w4 = 0), no cost form in its gait
+    profile: Any = SimpleNamespace(k=1.7, t=0.05, slope_deg=6.0, weights=[2.0, 1.0, 1.0, 0.0],
                                    gait={"n_steps": 25, "fixed_step_m": None},
                                    created_at=datetime(2026, 1, 2, tzinfo=UTC))  # fmt: skip
     shown = gait.put(profile)
     assert shown.notes == ("weights scaled to the sliders (same ratios)", "steps N 25 shown as 20")
     assert (gait.k.value, gait.slope.value, gait.n_steps.value, gait.w1.value) == (1.7, 6, 20, 1)
     assert gait.w2.value == 0.5 and not gait.fixed.value and shown.still_shown()
+    assert gait.cost_form == "normalised" and gait.w4.value == 0.0 and gait.w4.disabled
     gait.slope.value = 7.0
     assert not shown.still_shown()  # "The controls have moved from it"
     gait.put_kt((2.0, 0.1))

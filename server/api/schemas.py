@@ -10,15 +10,24 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, computed_field
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    computed_field,
+    field_validator,
+)
 
+from exogait.models.cost import DEFAULT_COST_FORM
 from exogait.models.limits import MAX_EPISODE_STEPS, MAX_FIXED_STEP_M, MAX_VIEWED_STEPS
 from exogait.models.patient import HEIGHT_RANGE_M, MASS_RANGE_KG
 from exogait.sessions.audit import ACTIONS as AUDIT_ACTIONS
 from exogait.sessions.jobs import best_update
 from exogait.sessions.requests import (
-    DEFAULT_WEIGHTS,
     CertificationParams,
+    CostFormField,
     EpisodeParams,
     K,
     LearnParams,
@@ -26,6 +35,7 @@ from exogait.sessions.requests import (
     Strict,
     T,
     Weights,
+    check_weights,
 )
 
 MAX_ID = 2**31 - 1
@@ -109,15 +119,26 @@ class PatientOut(BaseModel):
 class GaitSettings(Strict):
     n_steps: ProfileSteps = 10
     fixed_step_m: Annotated[float, Field(gt=0.0, le=MAX_FIXED_STEP_M)] | None = None
+    cost_form: CostFormField = DEFAULT_COST_FORM
 
 
 class ProfileCreate(Strict):
     k: K
     t: T
     slope_deg: Slope
-    weights: Weights = DEFAULT_WEIGHTS
     gait: GaitSettings = GaitSettings()
+    weights: Weights | None = Field(
+        default=None, description="the cost's weights; none: the gait's cost form's default"
+    )
     activate: bool = True
+
+    @field_validator("weights")
+    @classmethod
+    def _weights_fit_the_form(cls, weights: Weights | None, info: ValidationInfo) -> Weights | None:
+        # (gait is declared first: it is checked, and in info.data, before the weights)
+        if "gait" in info.data:
+            check_weights(weights, info.data["gait"].cost_form)
+        return weights
 
 
 Stamp = Annotated[

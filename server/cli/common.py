@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Annotated, NoReturn, TypeVar
 import typer
 
 from exogait.models import gait
-from exogait.models.cost import CostWeights
+from exogait.models.cost import DEFAULT_COST_FORM, CostWeights, default_weights
 from exogait.models.limits import MAX_WEIGHT
 from exogait.models.patient import (
     HEIGHT_RANGE_M,
@@ -58,12 +58,14 @@ OPTION_OF = {
     "w1": "--weights",
     "w2": "--weights",
     "w3": "--weights",
+    "w4": "--weights",
     "weights": "--weights",
+    "cost_form": "--cost",
     "hip_torque_nm": "--hip-torque",
     "knee_torque_nm": "--knee-torque",
 }
 
-NAMED_WITH_OPTION = frozenset({"w1", "w2", "w3"})
+NAMED_WITH_OPTION = frozenset({"w1", "w2", "w3", "w4"})
 """Arguments named beside their option in an error, which sets more than one of them."""
 
 
@@ -123,19 +125,31 @@ def check_workers(workers: int | None, option: str = "--workers") -> None:
         within(option, workers, 1, default_workers(), note=" (the cores this process has)")
 
 
-def parse_weights(text: str | None) -> CostWeights:
-    """``--weights w1,w2,w3`` (1/3 each when not given); a ValueError names w1, w2 or w3."""
-    return CostWeights() if text is None else CostWeights.parse(text)
+def parse_weights(text: str | None, form: str = DEFAULT_COST_FORM) -> CostWeights:
+    """``--weights w1,w2,w3,w4`` (three for eq. (7)) for the cost ``form``, its default when
+    not given; a ValueError names w1, w2, w3, w4 or weights."""
+    if text is None:
+        return default_weights(form)
+    weights = CostWeights.parse(text)
+    if form == "per_metre" and len(text.split(",")) == 3:
+        raise ValueError(
+            "weights: the per-metre cost takes four weights w1,w2,w3,w4 (w4, joint work: 0 "
+            "leaves it out)"
+        )
+    return weights.check_form(form)
 
 
-def request_weights(text: str | None) -> Weights:
-    """``--weights`` as the request's weights of ``exogait.sessions.requests``. Parsed and
-    checked by the science first, whose errors name w1, w2 or w3 (the model's would name a
-    field of a JSON body), so that the model never refuses them."""
+def request_weights(text: str | None, form: str = DEFAULT_COST_FORM) -> Weights | None:
+    """``--weights`` as the request's weights of ``exogait.sessions.requests`` (None: the
+    form's default). Parsed and checked by the science first, whose errors name the weight
+    (the model's would name a field of a JSON body), so that the model never refuses them."""
     from exogait.sessions.requests import Weights
 
-    weights = parse_weights(text)
-    return Weights(w1=weights.w1, w2=weights.w2, w3=weights.w3)
+    if text is None:
+        return None
+    w = parse_weights(text, form)
+    w4 = w.w4 if form == "per_metre" else None
+    return Weights(w1=w.w1, w2=w.w2, w3=w.w3, w4=w4)
 
 
 def check_slope(slope_deg: float) -> None:
@@ -238,8 +252,17 @@ WeightsOption = Annotated[
     str | None,
     typer.Option(
         "--weights",
-        help=f"Cost weights w1,w2,w3 of eq. (7), each 0-{MAX_WEIGHT:g}.",
-        show_default="1/3 each",
+        help=f"Cost weights w1,w2,w3,w4 (falls, crutches, trunk pitch variance, joint work), "
+        f"each 0-{MAX_WEIGHT:g}; three, w1,w2,w3, for eq. (7) (--cost normalised or paper).",
+        show_default="1/4 each per metre, 1/3 each (w4 = 0) for eq. (7)",
+    ),
+]
+CostOption = Annotated[
+    str,
+    typer.Option(
+        "--cost",
+        help="The cost: per_metre (falls, crutch impulse, trunk pitch variance and joint "
+        "work per metre walked), or eq. (7): normalised, paper (raw units).",
     ),
 ]
 WorkersOption = Annotated[

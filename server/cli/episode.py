@@ -10,6 +10,7 @@ import typer
 
 from exogait.models import gait
 from exogait.models.certification import MAX_RUNS, CertificationCheck
+from exogait.models.cost import DEFAULT_COST_FORM, check_cost_form
 from exogait.models.limits import (
     MAX_CRUTCH_JITTER_M,
     MAX_EPISODE_STEPS,
@@ -19,6 +20,7 @@ from exogait.models.limits import (
 from exogait.models.patient import DEFAULT_DEVICE, Patient
 from exogait.models.perturbation import Perturbation
 from exogait.server.cli.common import (
+    CostOption,
     HipTorqueOption,
     KneeTorqueOption,
     KOption,
@@ -67,9 +69,7 @@ def episode(
     hip_torque: HipTorqueOption = DEFAULT_DEVICE.hip_torque_nm,
     knee_torque: KneeTorqueOption = DEFAULT_DEVICE.knee_torque_nm,
     weights: WeightsOption = None,
-    paper_cost: Annotated[
-        bool, typer.Option("--paper-cost", help="Eq. (7) in raw units instead of normalised.")
-    ] = False,
+    cost: CostOption = DEFAULT_COST_FORM,
     seed: Annotated[
         int,
         typer.Option(
@@ -100,11 +100,11 @@ def episode(
 ) -> None:
     """Walk one episode by physics; print its metrics and cost.
 
-    Per step and for the episode, with the cost of eq. (7). With --runs, the same gait under
-    crutch jitter several times: a line per run and how many walked all N steps. An option
-    that would change nothing is an error: --k or --t with --fixed-step, --with-motion without
-    --json, --seed without --crutch-jitter, --runs without --crutch-jitter, --workers without
-    --runs.
+    Per step and for the episode, with its cost (per metre walked, or eq. (7) by --cost).
+    With --runs, the same gait under crutch jitter several times: a line per run and how
+    many walked all N steps. An option that would change nothing is an error: --k or --t
+    with --fixed-step, --with-motion without --json, --seed without --crutch-jitter, --runs
+    without --crutch-jitter, --workers without --runs.
     """
     if fixed_step is not None:
         for option in ("k", "t"):
@@ -137,7 +137,8 @@ def episode(
         # are worded for the API. (Its bound on --steps, MAX_VIEWED_STEPS, is the live view's;
         # the CLI's, above, is the API's lower one.)
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
-        weight_params = request_weights(weights)
+        check_cost_form(cost)
+        weight_params = request_weights(weights, cost)
         check_slope(slope)
         limits = device_limits(hip_torque, knee_torque)
         params = EpisodeParams(
@@ -147,7 +148,7 @@ def episode(
             n_steps=steps,
             fixed_step_m=fixed_step,
             weights=weight_params,
-            cost_form="paper" if paper_cost else "normalised",
+            cost_form=cost,
             **limits,
         )
         spec = episode_spec(
@@ -176,6 +177,10 @@ def episode(
         print_episode(result)
 
 
+def _per_metre(x: float) -> str:
+    return f"{x:.3f}" if math.isfinite(x) else "-"
+
+
 def print_episode(result: EpisodeResult) -> None:
     """A readable per-step table and the episode summary."""
     spec = result.spec
@@ -201,7 +206,8 @@ def print_episode(result: EpisodeResult) -> None:
         f"knee {e.peak_torque_nm['knee']:.0f} N m (RMS {e.rms_torque_nm['hip']:.0f} / "
         f"{e.rms_torque_nm['knee']:.0f})   crutch impulse "
         f"{f'{impulse:.2f} BW s/m' if math.isfinite(impulse) else '- (no advance)'}   "
-        f"peak arm push {result.peak_arm_push_bw:.2f} x patient weight"
+        f"peak arm push {result.peak_arm_push_bw:.2f} x patient weight   joint work "
+        f"{e.positive_work_j:.0f} J ({_per_metre(result.positive_work_bw_per_m)} per metre and BW)"
     )
     if result.fall:
         typer.echo(f"stopped: {result.fall} at t = {result.fall_time_s:.2f} s")

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from exogait.models.cost import DEFAULT_COST_FORM, check_cost_form
 from exogait.models.limits import (
     MAX_EPISODE_STEPS,
     MAX_LAMBDA,
@@ -21,6 +22,7 @@ from exogait.models.patient import DEFAULT_DEVICE, Patient
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.server.cli.common import (
     KT_LIMITS,
+    CostOption,
     HipTorqueOption,
     KneeTorqueOption,
     PatientHeightOption,
@@ -120,6 +122,7 @@ def learn(
         ),
     ] = 0.1,
     weights: WeightsOption = None,
+    cost: CostOption = DEFAULT_COST_FORM,
     patient_mass: PatientMassOption = 75.0,
     patient_height: PatientHeightOption = 1.75,
     hip_torque: HipTorqueOption = DEFAULT_DEVICE.hip_torque_nm,
@@ -153,7 +156,8 @@ def learn(
         # What the request model bounds and the checks above do not, checked first in the
         # science's words and order (the weights, the patient, the start and --sigma, the
         # slope): the model's errors are worded for the API.
-        weight_params = request_weights(weights)
+        check_cost_form(cost)
+        weight_params = request_weights(weights, cost)
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
         check_start(k0, t0, sigmas)
         check_slope(slope)
@@ -168,6 +172,7 @@ def learn(
             sigma=list(sigmas),
             lam=lam,
             weights=weight_params,
+            cost_form=cost,
             seed=seed,
             **limits,
         )

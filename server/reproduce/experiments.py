@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from exogait.models.cost import EQ7_WEIGHTS
 from exogait.models.episode import EpisodeResult, EpisodeSpec
 from exogait.models.landscape import LandscapeSpec, Walk
 from exogait.models.learning import Learner
@@ -40,6 +41,9 @@ def episode(
         n_steps=n_steps,
         fixed_step_m=fixed_step_m,
         patient=patient,
+        # the paper's eq. (7): what its tables and figures rate
+        weights=EQ7_WEIGHTS,
+        cost_form="normalised",
         record=False,
     )
 

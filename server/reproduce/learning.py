@@ -8,6 +8,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+from exogait.models.cost import EQ7_WEIGHTS
 from exogait.models.learning import Learner, LearnSpec
 from exogait.models.patient import Patient
 from exogait.server.reproduce.convergence import updates_to_converge
@@ -39,6 +40,9 @@ def learn_spec(
         n_steps=settings.learn_steps,
         n_updates=settings.n_updates,
         patient=patient,
+        # the paper's eq. (7): what its tables and figures rate
+        weights=EQ7_WEIGHTS,
+        cost_form="normalised",
     )
 
 

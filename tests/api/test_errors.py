@@ -44,7 +44,27 @@ BAD_REQUESTS = [
         "weights.w1",
     ),
     ("post", "/episodes", {"k": "inf"}, "k"),
-    ("post", "/episodes", {"weights": {"w1": 1}}, "weights.w2"),  # all three or none
+    ("post", "/episodes", {"weights": {"w1": 1}}, "weights.w2"),  # all or none
+    # w4, joint work, is the per-metre cost's: required there, refused with eq. (7)
+    ("post", "/episodes", {"weights": {"w1": 1, "w2": 1, "w3": 1}}, "weights"),
+    (
+        "post",
+        "/episodes",
+        {"cost_form": "paper", "weights": {"w1": 1, "w2": 1, "w3": 1, "w4": 1}},
+        "weights",
+    ),
+    (
+        "post",
+        "/jobs",
+        {"patient_id": 1, "k0": 2, "t0": 0.1, "weights": {"w1": 1, "w2": 1, "w3": 1}},
+        "weights",
+    ),
+    (
+        "post",
+        "/patients/{pid}/profiles",
+        {"k": 1.5, "t": 0.1, "slope_deg": 5, "weights": {"w1": 1, "w2": 1, "w3": 1}},
+        "",
+    ),
     ("post", "/episodes", {"n_steps": 0}, "n_steps"),
     ("post", "/episodes", {"cost_form": "raw"}, "cost_form"),
     # strict types: a boolean is not a count, a string not a number, 6.0 not an integer

@@ -88,7 +88,7 @@ class Shown:
 
 def requested(model: type[Request], **fields: Any) -> Request:
     """``model(**fields)``, a request model of ``sessions.requests``; ``ValueError`` in the
-    validator's own words if it refuses them ("weights w1, w2, w3 must not all be zero"), as
+    validator's own words if it refuses them ("weights w1, w2, w3, w4 must not all be zero"), as
     the page shows them after "Cannot walk:": pydantic's own text names the model, the input
     and a web address, none of which a clinician can act on."""
     try:

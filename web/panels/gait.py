@@ -1,6 +1,7 @@
-"""The gait controls: [k, t] of eq. (1) or the fixed-step baseline, the slope, steps N and the
-cost weights of eq. (7). Together they are the episode the tab walks, made as the REST API
-makes one: an ``EpisodeParams`` request turned into a spec by ``sessions.requests``."""
+"""The gait controls: [k, t] of eq. (1) or the fixed-step baseline, the slope, steps N, the
+cost (per metre walked, or eq. (7)) and its weights. Together they are the episode the tab
+walks, made as the REST API makes one: an ``EpisodeParams`` request turned into a spec by
+``sessions.requests``."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from typing import Any
 import numpy as np
 from viser._messages import GuiUpdateMessage
 
+from exogait.models.cost import DEFAULT_COST_FORM, CostForm, CostWeights
 from exogait.models.episode import EpisodeSpec
 from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
 from exogait.models.limits import MAX_VIEWED_STEPS
@@ -32,6 +34,21 @@ drawing), so that no change of the browser's is still on its way: the value sent
 be an older one, and the slider would jump back."""
 
 
+COST_LABELS: dict[str, str] = {
+    "per_metre": "per metre walked",
+    "normalised": "eq. (7), normalised",
+    "paper": "eq. (7), paper's units",
+}
+"""The cost forms as the dropdown names them."""
+WEIGHT_HINTS = (
+    "weight of each step not walked",
+    "crutch impulse per metre (eq. 7: mean crutch load)",
+    "variance of the trunk's pitch",
+    "the motors' positive work per metre (the per-metre cost only)",
+)
+FORM_OF_LABEL: dict[str, CostForm] = {label: form for form, label in COST_LABELS.items()}  # type: ignore[misc]
+
+
 class GaitPanel:
     """The episode controls; each change the browser makes calls ``on_change`` (the tab
     walks the episode again), except while a saved profile is being put on them."""
@@ -44,9 +61,16 @@ class GaitPanel:
         self.t = gui.add_slider("t (m)", DEFAULT_KT_LOW[1], DEFAULT_KT_HIGH[1], 0.005, t)
         self.slope = gui.add_slider("slope (deg)", 0.0, MAX_SLOPE_DEG, 0.5, 12.0)
         self.n_steps = gui.add_slider("steps N", 1, MAX_VIEWED_STEPS, 1, 6)
-        self.w1 = gui.add_slider("w1 falls", 0.0, 1.0, 0.01, round(1 / 3, 2))
-        self.w2 = gui.add_slider("w2 crutch load", 0.0, 1.0, 0.01, round(1 / 3, 2))
-        self.w3 = gui.add_slider("w3 pitch variance", 0.0, 1.0, 0.01, round(1 / 3, 2))
+        self.cost = gui.add_dropdown(
+            "cost", tuple(COST_LABELS.values()), initial_value=COST_LABELS[DEFAULT_COST_FORM],
+            hint="per metre: what each metre walked costs the arms, the trunk and the motors; "
+            "eq. (7): the paper's average per step",
+        )  # fmt: skip
+        w = CostWeights()
+        self.w1 = gui.add_slider("w1 falls", 0.0, 1.0, 0.01, w.w1, hint=WEIGHT_HINTS[0])
+        self.w2 = gui.add_slider("w2 crutches", 0.0, 1.0, 0.01, w.w2, hint=WEIGHT_HINTS[1])
+        self.w3 = gui.add_slider("w3 trunk sway", 0.0, 1.0, 0.01, w.w3, hint=WEIGHT_HINTS[2])
+        self.w4 = gui.add_slider("w4 joint work", 0.0, 1.0, 0.01, w.w4, hint=WEIGHT_HINTS[3])
         self.fixed = gui.add_checkbox("fixed-step baseline", False)
         self.fixed_m = gui.add_slider("fixed step (m)", 0.05, 0.6, 0.01, 0.15)
         self._loading = False  # a profile being put on the controls walks once, after all
@@ -55,18 +79,30 @@ class GaitPanel:
 
     def controls(self) -> tuple[Any, ...]:
         """The controls an episode is walked from: each change walks it again."""
-        return (self.k, self.t, self.slope, self.n_steps, self.w1, self.w2, self.w3,
-                self.fixed, self.fixed_m)  # fmt: skip
+        return (self.k, self.t, self.slope, self.n_steps, self.cost, self.w1, self.w2, self.w3,
+                self.w4, self.fixed, self.fixed_m)  # fmt: skip
+
+    def _sync_w4(self) -> None:
+        # eq. (7) has no joint-work term: its slider has nothing to weigh
+        self.w4.disabled = self.cost_form != "per_metre"
 
     def _changed(self) -> None:
+        self._sync_w4()
         if not self._loading:
             self._on_change()
 
     # -- the episode -------------------------------------------------------------------------
 
+    @property
+    def cost_form(self) -> CostForm:
+        """The cost the dropdown names."""
+        return FORM_OF_LABEL[self.cost.value]
+
     def weights(self) -> Weights:
+        per_metre = self.cost_form == "per_metre"
         return requested(Weights, w1=slider_value(self.w1), w2=slider_value(self.w2),
-                         w3=slider_value(self.w3))  # fmt: skip
+                         w3=slider_value(self.w3),
+                         w4=slider_value(self.w4) if per_metre else None)  # fmt: skip
 
     def params(self) -> EpisodeParams:
         """The request the controls make (``ValueError`` if a slider is out of range, or the
@@ -79,6 +115,7 @@ class GaitPanel:
             n_steps=int(slider_value(self.n_steps)),
             fixed_step_m=slider_value(self.fixed_m) if self.fixed.value else None,
             weights=self.weights(),
+            cost_form=self.cost_form,
         )
 
     def episode_spec(self) -> EpisodeSpec:
@@ -102,6 +139,8 @@ class GaitPanel:
         """Put a saved profile's gait on the controls, clamped to the sliders' ranges (the
         caller walks it once, after all its values)."""
         gait = profile.gait
+        # (versions saved before the per-metre cost were learned on eq. (7), normalised)
+        form = gait.get("cost_form", "normalised")
         weights = np.array(profile.weights, dtype=float)
         notes = []
         if weights.max() > 1.0:  # the sliders go to 1; only the weights' ratios matter to PI^2
@@ -115,6 +154,8 @@ class GaitPanel:
             (self.w1, float(weights[0])),
             (self.w2, float(weights[1])),
             (self.w3, float(weights[2])),
+            (self.w4, float(weights[3])),
+            (self.cost, COST_LABELS.get(form, COST_LABELS[DEFAULT_COST_FORM])),
             (self.fixed, fixed is not None),
         ]
         if "n_steps" in gait:
@@ -133,6 +174,7 @@ class GaitPanel:
                     shown.append((handle, clamped))
         finally:
             self._loading = False
+        self._sync_w4()
         return Shown(tuple(shown), tuple(notes))
 
     def put_kt(self, theta: tuple[float, float]) -> None:

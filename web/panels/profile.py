@@ -175,7 +175,11 @@ class ProfilePanel:
                 t=spec.t,
                 slope_deg=spec.slope_deg,
                 weights=spec.weights,
-                gait={"n_steps": spec.n_steps, "fixed_step_m": spec.fixed_step_m},
+                gait={
+                    "n_steps": spec.n_steps,
+                    "fixed_step_m": spec.fixed_step_m,
+                    "cost_form": spec.cost_form,
+                },
             )
         except (SessionsError, ValueError) as exc:
             self._tab.notify("Not saved", str(exc), error=True)

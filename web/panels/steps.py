@@ -39,7 +39,8 @@ def step_table(result: EpisodeResult) -> str:
 
 def effort_line(result: EpisodeResult) -> str:
     """Speed, the motors' peak torques against the device's limits, the crutches' impulse per
-    metre and the arms' peak push: what the gait asks of the device and of the patient."""
+    metre, the arms' peak push and the motors' positive work per metre: what the gait asks of
+    the device and of the patient."""
     e, device = result.effort, result.spec.exoskeleton
     return (
         f"Speed {_fmt(result.speed_m_s, 3)} m/s; peak torque hip {e.peak_torque_nm['hip']:.0f} "
@@ -47,7 +48,8 @@ def effort_line(result: EpisodeResult) -> str:
         f"{device.knee_torque_nm:g} N·m (RMS {e.rms_torque_nm['hip']:.0f} / "
         f"{e.rms_torque_nm['knee']:.0f}); crutch impulse "
         f"{_fmt(result.crutch_impulse_bw_s_per_m, 2)} BW·s per metre; peak arm push "
-        f"{result.peak_arm_push_bw:.2f} x the patient's weight."
+        f"{result.peak_arm_push_bw:.2f} x the patient's weight; joint work "
+        f"{_fmt(result.positive_work_bw_per_m, 3)} per metre and body weight."
     )
 
 
@@ -62,13 +64,14 @@ def episode_summary(result: EpisodeResult) -> str:
         if spec.fixed_step_m is not None
         else f"k {spec.k:.2f}, t {spec.t:.3f} m"
     )
-    w = spec.weights
+    w = " / ".join(f"{x:.2f}" for x in (spec.weights.w1, spec.weights.w2, spec.weights.w3,
+                                          spec.weights.w4))  # fmt: skip
     load = result.mean_crutch_load_n
     mean = (f"mean crutch load {load:.1f} N over the stable steps" if math.isfinite(load)
             else "no stable step to average the crutch load over")  # fmt: skip
     return (
         f"Cost R = **{result.cost:.4f}** ({spec.cost_form}), {walked}, {mean}{fall}. "
-        f"Walked: {gait}, {spec.slope_deg:g} deg, weights {w.w1:.2f} / {w.w2:.2f} / {w.w3:.2f}"
+        f"Walked: {gait}, {spec.slope_deg:g} deg, weights {w}"
     )
 
 

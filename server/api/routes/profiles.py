@@ -36,7 +36,7 @@ def profile_out(p: Any) -> schemas.ProfileOut:
         k=p.k,
         t=p.t,
         slope_deg=p.slope_deg,
-        weights={"w1": p.w1, "w2": p.w2, "w3": p.w3},
+        weights={"w1": p.w1, "w2": p.w2, "w3": p.w3, "w4": p.w4},
         gait=p.gait,
         job_id=p.job_id,
         created_by=p.created_by,
@@ -59,7 +59,7 @@ async def create_profile(
             k=body.k,
             t=body.t,
             slope_deg=body.slope_deg,
-            weights=cost_weights(body.weights),
+            weights=cost_weights(body.weights, body.gait.cost_form),
             gait=body.gait.model_dump(),
             activate=body.activate,
         )
