@@ -54,3 +54,13 @@ MAX_LAMBDA: float = 10.0
 
 MAX_SEED: int = 2**31 - 1
 """Largest random seed: one that fits a 32-bit signed integer, as in most databases and tools."""
+
+MAX_ROBUST_RUNS: int = 16
+"""The most perturbed runs that rate one candidate of a learning job: a job of K = 10
+rollouts then walks 176 episodes an update."""
+ROBUST_RUNS: int = 4
+"""A requested job's candidates are each rated by 4 perturbed episodes unless it says
+otherwise: issue 24's prototype kept a 0.14 m step walking 17 of 20 at 1 cm of jitter with 4."""
+CERTIFY_RUNS: int = 100
+"""A requested job's result is certified by 100 perturbed 10-step episodes unless it says
+otherwise (issue 24's figure)."""

@@ -324,7 +324,13 @@ def save_job(db: Database, actor: User, job_id: int, *, activate: bool = True) -
         t=t,
         slope_deg=spec.slope_deg,
         weights=spec.weights,
-        gait={"n_steps": spec.n_steps, "fixed_step_m": None, "cost_form": spec.cost_form},
+        # the job's certification of this gait travels with it (None: the job certified none)
+        gait={
+            "n_steps": spec.n_steps,
+            "fixed_step_m": None,
+            "cost_form": spec.cost_form,
+            "certification": best.get("certification"),
+        },  # fmt: skip
         job_id=job_id,
         activate=activate,
     )

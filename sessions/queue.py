@@ -385,6 +385,7 @@ class JobQueue:
                 "update": best.index,
                 "evaluation": best.to_dict()["evaluation"],
                 "updates": len(learner.history) - 1,
+                "certification": learner.result_certification,
             }
         except Cancelled:
             if entry.cancelled:  # by its user, even if the server is stopping too

@@ -24,17 +24,21 @@ from exogait.models.cost import DEFAULT_COST_FORM, CostForm, CostWeights, defaul
 from exogait.models.episode import EpisodeSpec
 from exogait.models.gait import DOCUMENTED_GAIT, MAX_SLOPE_DEG
 from exogait.models.learning import LearnSpec
+from exogait.models.learning_records import Risk
 from exogait.models.limits import (
+    CERTIFY_RUNS,
     MAX_CRUTCH_JITTER_M,
     MAX_EPISODE_STEPS,
     MAX_FIXED_STEP_M,
     MAX_LAMBDA,
+    MAX_ROBUST_RUNS,
     MAX_SEED,
     MAX_SIGMA,
     MAX_SLOPE_ERROR_DEG,
     MAX_UPDATES,
     MAX_VIEWED_STEPS,
     MAX_WEIGHT,
+    ROBUST_RUNS,
     ROLLOUTS_RANGE,
 )
 from exogait.models.patient import (
@@ -142,26 +146,6 @@ class EpisodeParams(Costed):
     knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
 
 
-class LearnParams(Costed):
-    """A PI^2 job: the start [k0, t0], the episode every rollout walks and PI^2's settings."""
-
-    k0: K
-    t0: T
-    slope_deg: Slope = 12.0
-    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
-    n_rollouts: Annotated[int, Field(ge=ROLLOUTS_RANGE[0], le=ROLLOUTS_RANGE[1])] = 5
-    n_updates: Annotated[int, Field(ge=1, le=MAX_UPDATES)] = 20
-    # A list of two, not a tuple: strict validation takes no JSON array for a tuple.
-    sigma: Annotated[
-        list[Annotated[float, Field(ge=0.0, le=MAX_SIGMA)]],
-        Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
-    ] = [0.25, 0.09]
-    lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
-    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
-    hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
-    knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
-
-
 DEFAULT_PERTURBATION = Perturbation()
 """Issue 24's perturbation: crutch placement 1 cm SD, slope +-2 deg, friction 0.7-0.9, mass
 +-10 %."""
@@ -169,7 +153,8 @@ Friction = Annotated[float, Field(ge=FRICTION_RANGE[0], le=FRICTION_RANGE[1])]
 
 
 class PerturbationParams(Strict):
-    """How far a certification's perturbed episodes may be from the planned one
+    """How far the perturbed episodes of a certification or of a robust job (``LearnParams``)
+    may be from the planned one
     (``models/perturbation.py``); each part 0 (or ``friction_range`` null: the planned 0.9)
     leaves it unperturbed, but not every part."""
 
@@ -200,6 +185,64 @@ class PerturbationParams(Strict):
         if value is not None and value[0] > value[1]:
             raise ValueError(f"the lowest friction first: {value[0]} > {value[1]}")
         return value
+
+
+class LearnParams(Costed):
+    """A PI^2 job: the start [k0, t0], the episode every rollout walks and PI^2's settings."""
+
+    k0: K
+    t0: T
+    slope_deg: Slope = 12.0
+    n_steps: Annotated[int, Field(ge=1, le=MAX_EPISODE_STEPS)] = 6
+    n_rollouts: Annotated[int, Field(ge=ROLLOUTS_RANGE[0], le=ROLLOUTS_RANGE[1])] = 5
+    n_updates: Annotated[int, Field(ge=1, le=MAX_UPDATES)] = 20
+    # A list of two, not a tuple: strict validation takes no JSON array for a tuple.
+    sigma: Annotated[
+        list[Annotated[float, Field(ge=0.0, le=MAX_SIGMA)]],
+        Field(min_length=2, max_length=2, description="exploration SD of [k, t]"),
+    ] = [0.25, 0.09]
+    lam: Annotated[float, Field(gt=0.0, le=MAX_LAMBDA, description="PI^2 temperature")] = 0.1
+    seed: Annotated[int, Field(ge=0, le=MAX_SEED)] = 0
+    hip_torque_nm: HipTorque = DEFAULT_DEVICE.hip_torque_nm
+    knee_torque_nm: KneeTorque = DEFAULT_DEVICE.knee_torque_nm
+    robust_runs: Annotated[
+        int,
+        Field(ge=1, le=MAX_ROBUST_RUNS,
+              description="perturbed episodes that rate each candidate gait, the same worlds "
+              "for every candidate of an update; 1: one noise-free episode (the paper's)"),
+    ] = ROBUST_RUNS  # fmt: skip
+    risk: Annotated[
+        Risk, Field(description="how the runs rate a candidate: their mean, or cvar (the mean "
+                    "of the worst fifth)")
+    ] = "mean"  # fmt: skip
+    perturbation: PerturbationParams = PerturbationParams()
+    certify_runs: Annotated[
+        int,
+        Field(ge=0, le=MAX_RUNS,
+              description="perturbed 10-step episodes that certify the result (95 % must walk "
+              "all 10); 0: none"),
+    ] = CERTIFY_RUNS  # fmt: skip
+
+    @field_validator("risk")
+    @classmethod
+    def _cvar_of_runs(cls, risk: str, info: ValidationInfo) -> str:
+        if risk == "cvar" and info.data.get("robust_runs") == 1:
+            raise ValueError("cvar needs robust_runs of 2 or more: one run is its own CVaR")
+        return risk
+
+    @model_validator(mode="after")
+    def _perturbation_walked(self) -> LearnParams:
+        # a setting that would change nothing is refused, not ignored
+        if (
+            "perturbation" in self.model_fields_set
+            and self.robust_runs == 1
+            and self.certify_runs == 0
+        ):
+            raise ValueError(
+                "perturbation: with robust_runs 1 and certify_runs 0 the job walks no "
+                "perturbed episode"
+            )
+        return self
 
 
 class CertificationParams(Strict):
@@ -272,6 +315,10 @@ def learn_spec(params: LearnParams, patient: Patient) -> LearnSpec:
         patient=patient,
         exoskeleton=device(params),
         seed=params.seed,
+        robust_runs=params.robust_runs,
+        risk=params.risk,
+        perturbation=perturbation(params.perturbation),
+        certify_runs=params.certify_runs,
     )
 
 

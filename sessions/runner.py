@@ -237,12 +237,15 @@ class LearningJob:
             if self._cancel.is_set():
                 raise Cancelled()
             record = learner.tell(self.pool.walk(learner.next_batch()))
-            done_here += 1
             if self._on_checkpoint is not None:
                 self._on_checkpoint(learner.state_dict())
+            if record is None:  # a certification batch: no update to report
+                continue
+            done_here += 1
             elapsed = time.perf_counter() - start
             remaining = self.spec.n_updates + 1 - len(learner.history)
-            eta = None if learner.done else elapsed / done_here * max(remaining, 0)
+            stopped = learner.stop_reason is not None
+            eta = None if stopped else elapsed / done_here * max(remaining, 0)
             self._emit(self._event(record, elapsed, eta))
         return learner
 
@@ -252,7 +255,8 @@ class LearningJob:
             self.spec,
             elapsed_s=elapsed,
             eta_s=eta,
-            done=self.learner.done,
+            # the learning's last update (a certification may follow: it makes no update)
+            done=self.learner.stop_reason is not None,
             stop_reason=self.learner.stop_reason,
         )
 

@@ -89,7 +89,8 @@ def test_an_interrupted_learn_says_how_far_it_got_and_writes_nothing(tmp_path: P
     out = tmp_path / "history.csv"
     out.write_text("earlier history\n")
     proc = subprocess.Popen(
-        [EXOGAIT, "learn", "--k0", "2", "--t0", "0.1", "--updates", "30", "--out", str(out)],
+        [EXOGAIT, "learn", "--k0", "2", "--t0", "0.1", "--updates", "30", "--robust-runs", "1",
+         "--certify-runs", "0", "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
     assert proc.stderr is not None
@@ -131,6 +132,10 @@ def test_learn_small_job_json_and_csv(tmp_path: Path) -> None:
         "2",
         "--updates",
         "1",
+        "--robust-runs",
+        "2",
+        "--certify-runs",
+        "2",
         "--workers",
         "1",
         "--json",
@@ -140,8 +145,14 @@ def test_learn_small_job_json_and_csv(tmp_path: Path) -> None:
     assert out.exit_code == 0, out.stderr
     data = json.loads(out.stdout)
     assert len(data["history"]) == 2 and data["stop_reason"] in {"update limit", "converged"}
-    best = min(data["history"], key=lambda u: u["evaluation"]["cost"])
-    assert data["theta"] == best["theta"] and data["result_update"] == best["index"]
+    assert all(u["evaluation"]["runs"] == 2 for u in data["history"])
+    # the result: the first candidate certified (2 perturbed 10-step runs) that passed
+    cert = data["certification"]
+    assert cert is not None and cert["runs"] == 2 and cert["n_steps"] == 10
+    assert {"walked", "runs", "interval", "passed", "update"} <= set(cert)
+    assert cert in data["certifications"] and data["result_update"] == cert["update"]
+    best = data["history"][data["result_update"]]
+    assert data["theta"] == best["theta"]
     assert data["stamp"] == science_stamp()
     lines = csv_path.read_text().strip().splitlines()
     assert lines[0].startswith("update,k,t,cost") and len(lines) == 3

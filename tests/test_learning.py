@@ -6,8 +6,15 @@ from functools import cache
 
 import pytest
 
-from exogait.models.learning import EpisodeSummary, Learner, LearnSpec, UpdateRecord
-from exogait.models.patient import Exoskeleton
+from exogait.models.learning import (
+    EpisodeSummary,
+    Learner,
+    LearnSpec,
+    UpdateRecord,
+    run_seeds,
+)
+from exogait.models.patient import Exoskeleton, Patient
+from exogait.models.perturbation import Perturbation
 from exogait.sessions.runner import Cancelled, EpisodePool, LearningJob, UpdateEvent
 
 # A small job: short episodes, few rollouts and updates, on a gentle slope.
@@ -107,6 +114,24 @@ def test_a_job_walks_its_device_and_keeps_it() -> None:
         ({"t0": float("nan")}, "t0"),
         ({"slope_deg": 30.0}, "slope_deg"),
         ({"n_steps": 0}, "n_steps"),
+        ({"robust_runs": 0}, "robust_runs"),
+        ({"robust_runs": 17}, "robust_runs"),
+        ({"risk": "cvar"}, "risk cvar needs robust_runs of 2 or more"),
+        ({"robust_runs": 2, "risk": "worst"}, "risk must be one of mean, cvar"),
+        ({"certify_runs": -1}, "certify_runs"),
+        ({"certify_runs": 101}, "certify_runs"),
+        ({"certify_runs": 5, "certify_pass": 0.0}, "certify_pass must be above 0"),
+        ({"certify_pass": 1.5}, "certify_pass"),
+        ({"certify_candidates": 0}, "certify_candidates"),
+        ({"robust_runs": 2, "perturbation": Perturbation(0.0, 0.0, None, 0.0)}, "perturbs nothing"),
+        (
+            {
+                "robust_runs": 2,
+                "patient": Patient(140.0, 1.8),
+                "perturbation": Perturbation(mass_error=0.2),
+            },
+            "mass_error",
+        ),  # fmt: skip
     ],
 )
 def test_bad_spec(kw: dict, match: str) -> None:
@@ -203,3 +228,52 @@ def test_pool_recovers_after_a_worker_dies() -> None:
         with pytest.raises(BrokenProcessPool):
             pool.walk([spec, spec])
         assert [r.m for r in pool.walk([spec, spec])] == [2, 2]
+
+
+# A small robust job: each candidate rated by 2 perturbed runs, its result certified by 4.
+ROBUST = LearnSpec(k0=2.0, t0=0.1, slope_deg=6.0, n_steps=2, n_rollouts=2, n_updates=2, seed=3,
+                   robust_runs=2, certify_runs=4, certify_candidates=2)  # fmt: skip
+
+
+def test_robust_candidates_of_an_update_walk_the_same_worlds() -> None:
+    """Common random numbers: every candidate of an update meets the same M worlds, each
+    update new ones, and one run per candidate is the paper's noise-free episode."""
+    learner = Learner(ROBUST)
+    batch = learner.next_batch()
+    assert len(batch) == (1 + ROBUST.n_rollouts) * ROBUST.robust_runs
+    worlds = [(s.seed, s.slope_error_deg, s.friction, s.patient.mass_kg) for s in batch]
+    assert worlds[0:2] == worlds[2:4] == worlds[4:6] and worlds[0] != worlds[1]
+    assert [s.seed for s in batch[:2]] == run_seeds(ROBUST.seed, 0, 2)
+    assert run_seeds(ROBUST.seed, 1, 2) != run_seeds(ROBUST.seed, 0, 2)
+    assert len({(s.k, s.t) for s in batch}) == 3
+    plain = Learner(SMALL).next_batch()
+    assert all(s.slope_error_deg == 0.0 and s.crutch_jitter_m == 0.0 for s in plain)
+
+
+def test_a_robust_job_certifies_its_result_and_resumes_exactly(pool: EpisodePool) -> None:
+    checkpoints: list[dict] = []
+    learner = LearningJob(ROBUST, pool, on_checkpoint=checkpoints.append).run()
+    assert learner.done and learner.stop_reason is not None
+    assert all(u.evaluation.runs == 2 for u in learner.history)
+    certs = learner.certifications
+    assert 1 <= len(certs) <= ROBUST.certify_candidates
+    assert all(c["runs"] == 4 and c["n_steps"] == 10 for c in certs)
+    assert [c["passed"] for c in certs] == [c["walked"] >= 0.95 * 4 for c in certs]
+    # the result is the first candidate that passed, else the cheapest evaluated update
+    passed = [c for c in certs if c["passed"]]
+    if passed:
+        assert learner.result.index == passed[0]["update"]
+        assert learner.result_certification == passed[0]
+    else:
+        assert learner.result == min(learner.history, key=lambda u: u.evaluation.cost)
+    # the certification is the one `exogait certify` walks for the same gait: seeds 0-3
+    check = learner.certification_check(learner.history[certs[0]["update"]])
+    assert list(check.seeds) == [0, 1, 2, 3]
+    walked = sum(r.m == 10 for r in pool.walk(check.specs()))
+    assert walked == certs[0]["walked"]
+    # a checkpoint taken after the learning, before its certification, resumes to the same end
+    before = next(c for c in checkpoints if c["stop_reason"] and not c["certifications"])
+    resumed = LearningJob(ROBUST, pool, checkpoint=before).run()
+    assert resumed.certifications == certs
+    assert [u.to_dict() for u in resumed.history] == [u.to_dict() for u in learner.history]
+    assert LearnSpec.from_dict(json.loads(json.dumps(ROBUST.to_dict()))) == ROBUST

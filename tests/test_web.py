@@ -279,7 +279,7 @@ def test_moving_k_walks_a_new_episode_and_playback_streams(live: dict, browser: 
     second = wait_for_episode(page, first)
     assert second != first
     # The summary names what the newest episode walked: the k the slider shows.
-    assert "Walked: k 1.53, t 0.070 m, 12 deg, weights 0.33 / 0.33 / 0.33" in first, first
+    assert "Walked: k 1.53, t 0.070 m, 12 deg, weights 0.25 / 0.25 / 0.25 / 0.25" in first, first
     expect(page.get_by_text(re.compile(r"^Cost R = .*Walked: k 1\.73,"))).to_be_visible(
         timeout=SLOW_MS
     )
@@ -343,7 +343,7 @@ def test_the_certification_counts_the_runs_that_walk_and_goes_stale_with_the_con
     w1 = slider_thumb(page, "w1 falls")
     w1.focus()
     w1.press("ArrowRight")  # a weight changes the cost, not whether a run walks: still current
-    expect(page.get_by_text(re.compile(r"Walked: .*weights 0\.34 / "))).to_be_visible(
+    expect(page.get_by_text(re.compile(r"Walked: .*weights 0\.26 / "))).to_be_visible(
         timeout=SLOW_MS
     )
     expect(page.get_by_text(re.compile(patient + checked + "$"))).to_be_visible()
@@ -537,15 +537,15 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     (patient,) = httpx.get(f"{url}{API}/patients", headers=headers).json()
     assert (patient["code"], patient["mass_kg"], patient["height_m"]) == ("C001", 80, 1.75)
     base = f"{url}{API}/patients/{patient['id']}/profiles"
-    saved = {"k": 1.7, "t": 0.05, "slope_deg": 6, "weights": {"w1": 2, "w2": 1, "w3": 1},
-             "gait": {"n_steps": 4}}  # fmt: skip
+    saved = {"k": 1.7, "t": 0.05, "slope_deg": 6,
+             "weights": {"w1": 2, "w2": 1, "w3": 1, "w4": 0}, "gait": {"n_steps": 4}}  # fmt: skip
     assert httpx.post(base, json=saved, headers=headers).status_code == 201
     page = open_page(browser, url, token)
     expect(page.get_by_text(re.compile(r"^profile version 1 \(active.*loaded"))).to_be_visible(
         timeout=SLOW_MS
     )
     for label, shown in (("k", "1.7"), ("t (m)", "0.05"), ("slope (deg)", "6"), ("steps N", "4"),
-                         ("w1 falls", "1"), ("w2 crutch load", "0.5")):  # fmt: skip
+                         ("w1 falls", "1"), ("w2 crutches", "0.5")):  # fmt: skip
         expect(slider_thumb(page, label)).to_have_attribute("aria-valuenow", shown)
     assert re.search(r"\b\d+/4 stable steps", wait_for_episode(page))  # its 4 steps walked
     slope = slider_thumb(page, "slope (deg)")
@@ -554,8 +554,9 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
         slope.press("ArrowRight")  # 6 -> 7 degrees
     expect(slope).to_have_attribute("aria-valuenow", "7")
     moved = re.escape(
-        "; weights scaled to the sliders (same ratios). The controls have moved "
-        "from it: Download exports this version; Save settings saves the controls"
+        "; not certified (saved from settings, or by a job that certified none); weights "
+        "scaled to the sliders (same ratios). The controls have moved from it: Download "
+        "exports this version; Save settings saves the controls"
     )
     line = page.get_by_text(re.compile(r"^profile version 1 \(active.*loaded" + moved + "$"))
     expect(line).to_be_visible(timeout=SLOW_MS)
@@ -565,9 +566,12 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     ).to_be_visible(timeout=SLOW_MS)
     v2 = httpx.get(f"{base}/2", headers=headers).json()
     assert (v2["k"], v2["t"], v2["slope_deg"], v2["gait"]) == (
-        1.7, 0.05, 7.0, {"n_steps": 4, "fixed_step_m": None}
+        1.7, 0.05, 7.0, {"n_steps": 4, "fixed_step_m": None, "cost_form": "per_metre"}
     )  # fmt: skip
-    assert v2["weights"] == {"w1": 1.0, "w2": 0.5, "w3": 0.5} and v2["is_active"]
+    assert v2["weights"] == {"w1": 1.0, "w2": 0.5, "w3": 0.5, "w4": 0.0} and v2["is_active"]
+    # An uncertified gait: the first click only warns, the second exports.
+    page.get_by_role("button", name="Download gait cycle (CSV)").click()
+    expect(page.get_by_text("Not certified: not exported yet")).to_be_visible(timeout=SLOW_MS)
     with page.expect_download(timeout=SLOW_MS) as download:  # for the exoskeleton
         page.get_by_role("button", name="Download gait cycle (CSV)").click()
     assert download.value.suggested_filename == "C001_profile_v2_gait_cycle.csv"
@@ -637,6 +641,8 @@ def test_learning_from_the_page_shows_progress_and_curves_and_saves(
     wait_for_episode(page)
     set_number(page, "rollouts K", "2")
     set_number(page, "updates", "3")
+    set_number(page, "robust runs M", "1")  # a job of seconds: ideal episodes, no certificate
+    set_number(page, "certify runs", "0")
     # Every text the job line shows, as the page shows it (playback keeps running meanwhile).
     page.evaluate(
         """() => { window.jobTexts = []; window.notices = [];
@@ -731,6 +737,8 @@ def test_cancel_from_the_page_stops_the_job(live: dict, browser: Browser) -> Non
     )
     set_number(page, "rollouts K", "2")
     set_number(page, "updates", "50")
+    set_number(page, "robust runs M", "1")
+    set_number(page, "certify runs", "0")
     page.get_by_role("button", name="Start learning").click()
     expect(page.get_by_text("the fixed-step baseline takes no part")).to_be_visible(timeout=SLOW_MS)
     job_text = page.get_by_text(re.compile(r"^job \d+: "))

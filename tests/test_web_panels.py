@@ -19,6 +19,7 @@ from exogait.models.episode import EpisodeSpec
 from exogait.models.learning import LearnSpec
 from exogait.models.patient import Patient
 from exogait.sessions.requests import EpisodeParams
+from exogait.web.panels.checks import ChecksPanel
 from exogait.web.panels.gait import GaitPanel
 from exogait.web.panels.learning import LearningPanel
 from exogait.web.panels.tab import Tab
@@ -103,12 +104,18 @@ def test_the_learning_panel_makes_the_job_the_page_made(tab: Tab) -> None:
     assert panel.learn_spec(row, gait) == LearnSpec(
         k0=1.6, t0=0.1, slope_deg=6.0, n_steps=4, n_rollouts=3, n_updates=7,
         sigma=(0.2, 0.09), lam=0.5, weights=CostWeights(), patient=Patient(60.0, 1.6),
+        robust_runs=4, certify_runs=100,  # the request's defaults: robust, certified
     )  # fmt: skip
+    panel.robust_runs.value, panel.certify_runs.value = "1", "0"
+    plain = panel.learn_spec(row, gait)
+    assert (plain.robust_runs, plain.certify_runs) == (1, 0)
     for box, typed, words in (
         (panel.lam, "0", "lambda must be in (0, 10], got 0"),
         (panel.n_rollouts, "1", "rollouts K must be in [2, 10], got 1"),
         (panel.n_updates, "2.0", "updates must be a whole number, got 2.0"),
         (panel.sigma_t, "x", "sigma t (m): 'x' is not a number"),
+        (panel.robust_runs, "0", "robust runs M must be in [1, 16], got 0"),
+        (panel.certify_runs, "101", "certify runs must be in [0, 100], got 101"),
     ):
         before, box.value = box.value, typed
         with pytest.raises(ValueError, match=re.escape(words)):
@@ -120,3 +127,17 @@ def test_the_learning_panel_makes_the_job_the_page_made(tab: Tab) -> None:
     words = "a learning job walks at most 12 steps per episode; set steps N to 12 or fewer"
     with pytest.raises(ValueError, match=re.escape(words)):
         panel.learn_spec(row, EpisodeParams(n_steps=13))
+
+
+@pytest.mark.parametrize(
+    "label", ["per metre walked", "eq. (7), normalised", "eq. (7), paper's units"]
+)
+def test_a_certification_is_made_from_the_controls_in_any_cost(tab: Tab, label: str) -> None:
+    """The check walks the controls' gait whatever its cost (which does not change whether a
+    run walks): 10 steps, perturbed, the gait and slope of the sliders."""
+    gait = GaitPanel(tab, Patient, on_change=lambda: pytest.fail("not opened"))
+    gait.cost.value = label
+    checks = ChecksPanel(tab, gait.episode_spec, lambda: "demo")
+    check = checks._of_controls()
+    assert (check.base.k, check.base.t, check.base.slope_deg) == (1.53, 0.07, 12.0)
+    assert check.base.n_steps == 10 and not check.base.record and check.runs == 20

@@ -14,20 +14,25 @@ from exogait.models.certification import (
     DEFAULT_RUNS,
     MAX_RUNS,
 )
-from exogait.models.limits import MAX_CRUTCH_JITTER_M, MAX_EPISODE_STEPS, MAX_SEED
-from exogait.models.limits import MAX_SLOPE_ERROR_DEG as MAX_SLOPE_ERROR
-from exogait.models.patient import DEFAULT_DEVICE, FRICTION_RANGE, Patient
-from exogait.models.perturbation import DEFAULT_FRICTION_RANGE, MAX_MASS_ERROR, Perturbation
+from exogait.models.limits import MAX_EPISODE_STEPS, MAX_SEED
+from exogait.models.patient import DEFAULT_DEVICE, Patient
+from exogait.models.perturbation import DEFAULT_FRICTION_RANGE, Perturbation
 from exogait.server.cli.common import (
-    OPTION_OF,
+    OPTION_OF_PERTURBED,
+    CrutchSdOption,
+    FrictionMaxOption,
+    FrictionMinOption,
     HipTorqueOption,
     KneeTorqueOption,
     KOption,
+    MassErrorOption,
     PatientHeightOption,
     PatientMassOption,
+    SlopeErrorOption,
     SlopeOption,
     TOption,
     WorkersOption,
+    check_friction,
     check_kt,
     check_slope,
     check_workers,
@@ -43,16 +48,6 @@ if TYPE_CHECKING:  # the simulation (MuJoCo) is imported by the commands that ru
     from exogait.models.certification import CertificationCheck
 
 DEFAULT = Perturbation()
-OPTION_OF_CERTIFY = {
-    **OPTION_OF,
-    "crutch_sd_m": "--crutch-sd",
-    "slope_error_deg": "--slope-error",
-    "friction_range": "--friction-min/--friction-max",
-    "mass_error": "--mass-error",
-    "perturbation": "the perturbation (--crutch-sd, --slope-error, --friction-min/-max, "
-    "--mass-error)",
-}
-"""The options of ``certify``'s perturbation, for the science's errors (``fail_on``)."""
 
 
 def certify(
@@ -73,39 +68,11 @@ def certify(
     patient_height: PatientHeightOption = 1.75,
     hip_torque: HipTorqueOption = DEFAULT_DEVICE.hip_torque_nm,
     knee_torque: KneeTorqueOption = DEFAULT_DEVICE.knee_torque_nm,
-    crutch_sd: Annotated[
-        float,
-        typer.Option(
-            "--crutch-sd", help=f"SD of the crutch placement, m, 0-{MAX_CRUTCH_JITTER_M}."
-        ),
-    ] = DEFAULT.crutch_sd_m,
-    slope_error: Annotated[
-        float,
-        typer.Option(
-            "--slope-error",
-            help=f"The true slope is --slope plus a uniform error within +- this, degrees, "
-            f"0-{MAX_SLOPE_ERROR:g}.",
-        ),
-    ] = DEFAULT.slope_error_deg,
-    friction_min: Annotated[
-        float,
-        typer.Option(
-            "--friction-min",
-            help=f"Lowest friction coefficient (uniform up to --friction-max), "
-            f"{FRICTION_RANGE[0]:g}-{FRICTION_RANGE[1]:g}.",
-        ),
-    ] = DEFAULT_FRICTION_RANGE[0],
-    friction_max: Annotated[
-        float, typer.Option("--friction-max", help="Highest friction coefficient.")
-    ] = DEFAULT_FRICTION_RANGE[1],
-    mass_error: Annotated[
-        float,
-        typer.Option(
-            "--mass-error",
-            help=f"The patient's mass times a uniform factor within 1 +- this, "
-            f"0 to below {MAX_MASS_ERROR:g}.",
-        ),
-    ] = DEFAULT.mass_error,
+    crutch_sd: CrutchSdOption = DEFAULT.crutch_sd_m,
+    slope_error: SlopeErrorOption = DEFAULT.slope_error_deg,
+    friction_min: FrictionMinOption = DEFAULT_FRICTION_RANGE[0],
+    friction_max: FrictionMaxOption = DEFAULT_FRICTION_RANGE[1],
+    mass_error: MassErrorOption = DEFAULT.mass_error,
     workers: WorkersOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the certification as JSON.")] = (
         False
@@ -124,8 +91,7 @@ def certify(
     within("--steps", steps, 1, MAX_EPISODE_STEPS)
     within("--runs", runs, 1, MAX_RUNS)
     within("--seed", seed, 0, MAX_SEED)
-    within("--friction-min", friction_min, *FRICTION_RANGE)
-    within("--friction-max", friction_max, *FRICTION_RANGE)
+    check_friction(friction_min, friction_max)
     check_workers(workers)
     from exogait.sessions.requests import (
         CertificationParams,
@@ -152,7 +118,7 @@ def certify(
         )
         check = certification_check(params, patient)
     except ValueError as exc:
-        fail_on(exc, OPTION_OF_CERTIFY)
+        fail_on(exc, OPTION_OF_PERTURBED)
     walk_certification(check, workers, as_json)
 
 

@@ -19,13 +19,15 @@ import typer
 
 from exogait.models import gait
 from exogait.models.cost import DEFAULT_COST_FORM, CostWeights, default_weights
-from exogait.models.limits import MAX_WEIGHT
+from exogait.models.limits import MAX_CRUTCH_JITTER_M, MAX_SLOPE_ERROR_DEG, MAX_WEIGHT
 from exogait.models.patient import (
+    FRICTION_RANGE,
     HEIGHT_RANGE_M,
     MASS_RANGE_KG,
     TORQUE_LIMIT_RANGE_NM,
     Exoskeleton,
 )
+from exogait.models.perturbation import MAX_MASS_ERROR
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 
 if TYPE_CHECKING:  # pydantic and the simulation (MuJoCo) load with the commands that run
@@ -265,6 +267,59 @@ CostOption = Annotated[
         "work per metre walked), or eq. (7): normalised, paper (raw units).",
     ),
 ]
+CrutchSdOption = Annotated[
+    float,
+    typer.Option("--crutch-sd", help=f"SD of the crutch placement, m, 0-{MAX_CRUTCH_JITTER_M}."),
+]
+SlopeErrorOption = Annotated[
+    float,
+    typer.Option(
+        "--slope-error",
+        help=f"The true slope is --slope plus a uniform error within +- this, degrees, "
+        f"0-{MAX_SLOPE_ERROR_DEG:g}.",
+    ),
+]
+FrictionMinOption = Annotated[
+    float,
+    typer.Option(
+        "--friction-min",
+        help=f"Lowest friction coefficient (uniform up to --friction-max), "
+        f"{FRICTION_RANGE[0]:g}-{FRICTION_RANGE[1]:g}.",
+    ),
+]
+FrictionMaxOption = Annotated[
+    float, typer.Option("--friction-max", help="Highest friction coefficient.")
+]
+MassErrorOption = Annotated[
+    float,
+    typer.Option(
+        "--mass-error",
+        help=f"The patient's mass times a uniform factor within 1 +- this, "
+        f"0 to below {MAX_MASS_ERROR:g}.",
+    ),
+]
+OPTION_OF_PERTURBED = {
+    **OPTION_OF,
+    "crutch_sd_m": "--crutch-sd",
+    "slope_error_deg": "--slope-error",
+    "friction_range": "--friction-min/--friction-max",
+    "mass_error": "--mass-error",
+    "perturbation": "the perturbation (--crutch-sd, --slope-error, --friction-min/-max, "
+    "--mass-error)",
+    "robust_runs": "--robust-runs",
+    "risk": "--risk",
+    "certify_runs": "--certify-runs",
+}
+"""The options of a perturbation (``certify``, ``learn``), for the science's errors
+(``fail_on``)."""
+
+
+def check_friction(friction_min: float, friction_max: float) -> None:
+    """--friction-min and --friction-max within the friction the terrain takes."""
+    within("--friction-min", friction_min, *FRICTION_RANGE)
+    within("--friction-max", friction_max, *FRICTION_RANGE)
+
+
 WorkersOption = Annotated[
     int | None, typer.Option("--workers", help="Worker processes (default: all cores).")
 ]

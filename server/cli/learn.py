@@ -9,34 +9,47 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from exogait.models.certification import MAX_RUNS
 from exogait.models.cost import DEFAULT_COST_FORM, check_cost_form
 from exogait.models.limits import (
+    CERTIFY_RUNS,
     MAX_EPISODE_STEPS,
     MAX_LAMBDA,
+    MAX_ROBUST_RUNS,
     MAX_SEED,
     MAX_SIGMA,
     MAX_UPDATES,
+    ROBUST_RUNS,
     ROLLOUTS_RANGE,
 )
 from exogait.models.patient import DEFAULT_DEVICE, Patient
+from exogait.models.perturbation import DEFAULT_FRICTION_RANGE, Perturbation
 from exogait.models.pi2 import DEFAULT_KT_HIGH, DEFAULT_KT_LOW
 from exogait.server.cli.common import (
     KT_LIMITS,
+    OPTION_OF_PERTURBED,
     CostOption,
+    CrutchSdOption,
+    FrictionMaxOption,
+    FrictionMinOption,
     HipTorqueOption,
     KneeTorqueOption,
+    MassErrorOption,
     PatientHeightOption,
     PatientMassOption,
+    SlopeErrorOption,
     SlopeOption,
     WeightsOption,
     WorkersOption,
     cannot_write,
+    check_friction,
     check_output,
     check_slope,
     check_workers,
     device_limits,
     fail,
     fail_on,
+    given,
     interruptible,
     json_text,
     request_weights,
@@ -93,7 +106,11 @@ def check_start(k0: float, t0: float, sigma: tuple[float, float]) -> None:
             fail(f"{option} must be within the bounds [{low}, {high}], got {value}")
 
 
+DEFAULT = Perturbation()
+
+
 def learn(
+    ctx: typer.Context,
     k0: Annotated[float, typer.Option("--k0", help=f"Starting k, in {KT_LIMITS[0]}.")],
     t0: Annotated[float, typer.Option("--t0", help=f"Starting t, metres, in {KT_LIMITS[1]}.")],
     slope: SlopeOption = 12.0,
@@ -130,6 +147,34 @@ def learn(
     seed: Annotated[
         int, typer.Option("--seed", help=f"Seed of the PI^2 exploration, 0-{MAX_SEED}.")
     ] = 0,
+    robust_runs: Annotated[
+        int,
+        typer.Option(
+            "--robust-runs",
+            help=f"Perturbed episodes that rate each candidate gait, 1-{MAX_ROBUST_RUNS} (the "
+            "same worlds for every candidate of an update); 1: one noise-free episode, as the "
+            "paper rates them.",
+        ),
+    ] = ROBUST_RUNS,
+    risk: Annotated[
+        str,
+        typer.Option(
+            "--risk", help="How the runs rate a candidate: mean, or cvar (the worst fifth's mean)."
+        ),
+    ] = "mean",
+    certify_runs: Annotated[
+        int,
+        typer.Option(
+            "--certify-runs",
+            help=f"Perturbed 10-step episodes that certify the result, 0-{MAX_RUNS} (95 % must "
+            "walk all 10: else the next best candidate is certified); 0: no certification.",
+        ),
+    ] = CERTIFY_RUNS,
+    crutch_sd: CrutchSdOption = DEFAULT.crutch_sd_m,
+    slope_error: SlopeErrorOption = DEFAULT.slope_error_deg,
+    friction_min: FrictionMinOption = DEFAULT_FRICTION_RANGE[0],
+    friction_max: FrictionMaxOption = DEFAULT_FRICTION_RANGE[1],
+    mass_error: MassErrorOption = DEFAULT.mass_error,
     workers: WorkersOption = None,
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the full history as JSON.")
@@ -138,9 +183,14 @@ def learn(
 ) -> None:
     """Learn [k, t] by PI^2 over episodes (the paper's Table 1).
 
-    Prints the evaluation episode of every update and the result, the best evaluated gait.
+    Each candidate gait is rated by --robust-runs perturbed episodes (the perturbation
+    options); the result, the best evaluated gait, is certified by --certify-runs perturbed
+    10-step episodes, the next best in turn until one passes. Prints the evaluation of every
+    update, the result and its certification. A perturbation option with --robust-runs 1 and
+    --certify-runs 0 (no perturbed episode) is an error.
     """
-    from exogait.sessions.requests import LearnParams, learn_spec
+    from exogait.models.learning import LearnSpec
+    from exogait.sessions.requests import LearnParams, PerturbationParams, learn_spec
     from exogait.sessions.runner import EpisodePool
 
     within("--steps", steps, 1, MAX_EPISODE_STEPS)
@@ -151,6 +201,15 @@ def learn(
         within("--sigma", value, 0.0, MAX_SIGMA, note=" (each of k and t)")
     within("--lambda", lam, 0.0, MAX_LAMBDA, low_open=True)
     within("--seed", seed, 0, MAX_SEED)
+    within("--robust-runs", robust_runs, 1, MAX_ROBUST_RUNS)
+    within("--certify-runs", certify_runs, 0, MAX_RUNS)
+    check_friction(friction_min, friction_max)
+    perturbing = ("crutch_sd", "slope_error", "friction_min", "friction_max", "mass_error")
+    if robust_runs == 1 and certify_runs == 0:
+        for name in perturbing:
+            if given(ctx, name):
+                fail(f"--{name.replace('_', '-')}: with --robust-runs 1 and --certify-runs 0 "
+                     "the job walks no perturbed episode")  # fmt: skip
     check_workers(workers)
     try:
         # What the request model bounds and the checks above do not, checked first in the
@@ -161,6 +220,11 @@ def learn(
         patient = Patient(mass_kg=patient_mass, height_m=patient_height)
         check_start(k0, t0, sigmas)
         check_slope(slope)
+        asked = Perturbation(crutch_sd, slope_error, (friction_min, friction_max), mass_error)
+        # the robust settings as the science checks them (the job's worlds drawable)
+        LearnSpec(k0=k0, t0=t0, slope_deg=slope, patient=patient, risk=risk,  # type: ignore
+                  robust_runs=robust_runs, certify_runs=certify_runs,
+                  perturbation=asked)  # fmt: skip
         limits = device_limits(hip_torque, knee_torque)
         params = LearnParams(
             k0=k0,
@@ -174,12 +238,18 @@ def learn(
             weights=weight_params,
             cost_form=cost,
             seed=seed,
+            robust_runs=robust_runs,
+            risk=risk,
+            certify_runs=certify_runs,
+            # (given only where some episode is perturbed: else the request refuses it)
+            **({"perturbation": PerturbationParams(**asked.as_dict())}
+               if robust_runs > 1 or certify_runs > 0 else {}),  # fmt: skip
             **limits,
         )
         spec = learn_spec(params, patient)
         pool = EpisodePool(workers)
     except ValueError as exc:
-        fail_on(exc)
+        fail_on(exc, OPTION_OF_PERTURBED)
     if out is not None:
         check_output("--out", out)
     learner = run_job(spec, pool, updates, as_json, out)
@@ -192,6 +262,8 @@ def learn(
             "stop_reason": learner.stop_reason,
             "theta": learner.result.theta,
             "result_update": learner.result.index,
+            "certification": learner.result_certification,
+            "certifications": learner.certifications,
             "history": [u.to_dict() for u in learner.history],
             "stamp": science_stamp(),
         }
@@ -275,6 +347,15 @@ def print_history(learner: Learner, rows: list[tuple[object, ...]], steps: int) 
         f"learned [k, t] = [{best.theta[0]:.3f}, {best.theta[1]:.3f}] (update {best.index}, "
         f"the best evaluated), m = {best.evaluation.m}/{steps}, cost {best.evaluation.cost:.4f}"
     )
+    for c in learner.certifications:
+        low, high = c["interval"]
+        typer.echo(
+            f"certified update {c['update']} [{c['k']:.3f}, {c['t']:.3f}]: {c['walked']} of "
+            f"{c['runs']} walked 10 of 10 (95 % interval {100 * low:.1f}-{100 * high:.1f} %): "
+            f"{'passed' if c['passed'] else 'failed'}"
+        )
+    if learner.spec.certify_runs and not any(c["passed"] for c in learner.certifications):
+        typer.echo("no candidate passed the certification: the result is not certified")
 
 
 def write_history(out: Path, rows: list[tuple[object, ...]]) -> None:

@@ -14,7 +14,9 @@ from typing import TypeVar
 import httpx
 
 API = "/api/v1"
-SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2}
+SMALL_JOB = {"k0": 2.0, "t0": 0.1, "slope_deg": 6.0, "n_steps": 2, "n_rollouts": 2,
+             "robust_runs": 1, "certify_runs": 0}  # fmt: skip
+"""A job of seconds: one noise-free episode per candidate, no certification."""
 
 Answer = TypeVar("Answer")
 

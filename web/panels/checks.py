@@ -16,7 +16,7 @@ from exogait.models.certification import (
     CertificationCheck,
     certify,
 )
-from exogait.models.cost import CostWeights
+from exogait.models.cost import DEFAULT_COST_FORM, CostWeights
 from exogait.models.episode import EpisodeSpec
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.panels.tab import Tab
@@ -81,7 +81,7 @@ class ChecksPanel:
             self._episode_spec(),
             n_steps=CERTIFICATION_STEPS,
             weights=CostWeights(),
-            cost_form="normalised",
+            cost_form=DEFAULT_COST_FORM,
             record=False,
         )
         return CertificationCheck(spec, runs=LIVE_RUNS)

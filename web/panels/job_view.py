@@ -52,6 +52,19 @@ def start_line(job_id: int, done: int) -> str:
     return f"job {job_id}: running, waiting for its first update"
 
 
+def certification_words(result: dict[str, Any]) -> str:
+    """How a job's result was certified, in words ("" for a job that certifies nothing)."""
+    c = result.get("certification")
+    if c is None:
+        return "; not certified" if "certification" in result else ""
+    low, high = c["interval"]
+    verdict = "certified" if c["passed"] else "NOT certified (no candidate passed)"
+    return (
+        f"; {verdict}: {c['walked']} of {c['runs']} perturbed runs walked 10 of 10 "
+        f"(95 % interval {100 * low:.0f}-{100 * high:.0f} %)"
+    )
+
+
 def end_line(job_id: int, event: dict[str, Any], best: dict[str, Any] | None) -> str:
     """The job's end: its status, and the gait Save as profile stores (``best``: the update
     that cost least), if any."""
@@ -63,7 +76,7 @@ def end_line(job_id: int, event: dict[str, Any], best: dict[str, Any] | None) ->
         k, t = result["theta"]
         detail = (
             f", learned [k, t] = [{k:.3f}, {t:.3f}] (update {result['update']}, "
-            f"cost {result['evaluation']['cost']:.4f})"
+            f"cost {result['evaluation']['cost']:.4f}){certification_words(result)}"
         )
     elif ended and best is not None and walked:  # stopped before its result
         k, t = best["theta"]

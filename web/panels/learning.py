@@ -13,12 +13,16 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from exogait.models.certification import MAX_RUNS
 from exogait.models.learning import LearnSpec
 from exogait.models.limits import (
+    CERTIFY_RUNS,
     MAX_EPISODE_STEPS,
     MAX_LAMBDA,
+    MAX_ROBUST_RUNS,
     MAX_SIGMA,
     MAX_UPDATES,
+    ROBUST_RUNS,
     ROLLOUTS_RANGE,
 )
 from exogait.models.pi2 import DEFAULT_KT_SIGMA, DEFAULT_LAMBDA
@@ -68,6 +72,16 @@ class LearningPanel:
         self.sigma_k = gui.add_text("sigma k", f"{DEFAULT_KT_SIGMA[0]:g}", hint=sigma_hint)
         self.sigma_t = gui.add_text("sigma t (m)", f"{DEFAULT_KT_SIGMA[1]:g}", hint=sigma_hint)
         self.n_updates = gui.add_text("updates", "20", hint=f"1-{MAX_UPDATES}")
+        self.robust_runs = gui.add_text(
+            "robust runs M", f"{ROBUST_RUNS}",
+            hint=f"1-{MAX_ROBUST_RUNS} perturbed episodes rate each gait tried (crutch placement "
+            "1 cm, slope +-2 deg, friction 0.7-0.9, mass +-10 %); 1: one ideal episode",
+        )  # fmt: skip
+        self.certify_runs = gui.add_text(
+            "certify runs", f"{CERTIFY_RUNS}",
+            hint=f"0-{MAX_RUNS} perturbed 10-step episodes certify the learned gait (95 % must "
+            "walk all 10); 0: not certified",
+        )  # fmt: skip
         self.start = gui.add_button("Start learning")
         self.cancel = gui.add_button("Cancel", disabled=True)
         self.resume = gui.add_button(
@@ -116,12 +130,15 @@ class LearningPanel:
         lam = typed_number(self.lam, "lambda", 0.0, MAX_LAMBDA, low_open=True)
         rollouts = typed_number(self.n_rollouts, "rollouts K", *ROLLOUTS_RANGE, integer=True)
         updates = typed_number(self.n_updates, "updates", 1, MAX_UPDATES, integer=True)
+        runs = typed_number(self.robust_runs, "robust runs M", 1, MAX_ROBUST_RUNS, integer=True)
+        certify = typed_number(self.certify_runs, "certify runs", 0, MAX_RUNS, integer=True)
         sigma = [typed_number(self.sigma_k, "sigma k", 0.0, MAX_SIGMA),
                  typed_number(self.sigma_t, "sigma t (m)", 0.0, MAX_SIGMA)]  # fmt: skip
         params = requested(
             LearnParams, k0=gait.k, t0=gait.t, slope_deg=gait.slope_deg, n_steps=gait.n_steps,
             n_rollouts=int(rollouts), n_updates=int(updates), sigma=sigma, lam=lam,
-            weights=gait.weights,
+            weights=gait.weights, cost_form=gait.cost_form, robust_runs=int(runs),
+            certify_runs=int(certify),
         )  # fmt: skip
         return learn_spec(params, row.body())
 

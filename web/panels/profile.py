@@ -34,6 +34,25 @@ def version_label(profile: Profile) -> str:
     )
 
 
+def certified(profile: Profile) -> bool:
+    """Whether the version's gait passed the certification of the job it was learned by."""
+    c = (profile.gait or {}).get("certification")
+    return bool(c and c.get("passed"))
+
+
+def certification_of(profile: Profile) -> str:
+    """The version's certification, in words."""
+    c = (profile.gait or {}).get("certification")
+    if not c:
+        return "**not certified** (saved from settings, or by a job that certified none)"
+    low, high = c["interval"]
+    verdict = "certified" if c["passed"] else "**failed its certification**"
+    return (
+        f"{verdict}: {c['walked']} of {c['runs']} perturbed runs walked 10 of 10 "
+        f"(95 % interval {100 * low:.0f}-{100 * high:.0f} %)"
+    )
+
+
 def profile_line(profile: Profile, what: str, notes: tuple[str, ...]) -> str:
     """The line under the dropdown: the version shown, what was done with it, and notes."""
     state = "active" if profile.is_active else "not the active one"
@@ -41,6 +60,7 @@ def profile_line(profile: Profile, what: str, notes: tuple[str, ...]) -> str:
         f"profile version {profile.version} ({state}, "
         f"{profile.created_at:%Y-%m-%d %H:%M} UTC): {what}"
     )
+    line += f"; {certification_of(profile)}"
     if profile.stamp != science_stamp():
         line += (
             f". **Saved under another version of the science** ({made_by(profile.stamp)}): "
@@ -71,6 +91,7 @@ class ProfilePanel:
         # The shown version's line: the version, what was done, and the controls' values.
         self._shown: tuple[Profile, str, Shown] | None = None
         self._labels: dict[str, int] = {}
+        self._warned: tuple[int, str] | None = None  # the uncertified export warned of
         self.versions.on_update(tab.act(self._chosen))
         self.make_active.on_click(tab.act(self._activate))
 
@@ -195,6 +216,17 @@ class ProfilePanel:
             why = "save one first" if row else "the demo patient has none: add a patient first"
             self._tab.notify("Not exported", f"only a saved profile is exported: {why}", True)
             return
+        if not certified(profile) and self._warned != (profile.id, "csv"):
+            self._warned = (profile.id, "csv")
+            self._tab.notify(
+                "Not certified: not exported yet",
+                f"version {profile.version}'s gait is {certification_of(profile)}. Certify it "
+                "(Certify, or a learning job) before it goes on a device; Download again to "
+                "export it anyway.",
+                error=True,
+            )
+            return
+        self._warned = None
         tab = self._tab
 
         def work() -> None:
