@@ -562,7 +562,7 @@ def test_a_patient_added_on_the_page_comes_back_with_its_profile_and_saves_the_n
     expect(line).to_be_visible(timeout=SLOW_MS)
     page.get_by_role("button", name="Save settings as profile").click()
     expect(
-        page.get_by_text(re.compile(r"^profile version 2 \(active.*these settings$"))
+        page.get_by_text(re.compile(r"^profile version 2 \(active.*these settings; not certified"))
     ).to_be_visible(timeout=SLOW_MS)
     v2 = httpx.get(f"{base}/2", headers=headers).json()
     assert (v2["k"], v2["t"], v2["slope_deg"], v2["gait"]) == (
