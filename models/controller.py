@@ -8,12 +8,16 @@ Each step has the paper's four phases (Fig. 1):
    crutch, left foot, left crutch, right foot; the other crutch stays down, because with
    passive ankles the legs alone cannot hold the body's pitch while the feet are together).
    Then the exoskeleton moves the pelvis, both feet down, until the CoM is ``LEAN_M`` ahead
-   of the stance ankle: onto the stance leg and towards the crutches. The swing is triggered
-   by that lean, as walking exoskeletons trigger a step by the trunk's forward tilt.
+   of the stance ankle: onto the stance leg and towards the crutches; once the CoM is past
+   the stance ankle the rear heel may rise on its toe, so the stance leg straightens. The
+   swing is triggered by that lean, as walking exoskeletons trigger a step by the trunk's
+   forward tilt.
 3. **swing**: the swing ankle follows the DMP from where it is to the goal (g, h) of eq. (1)-(2)
    relative to the stance ankle, with Z_com measured at the start of the swing; inverse
-   kinematics turns the path into hip and knee targets. The stance leg carries the pelvis on
-   by half the step. The body rests on the stance leg (a passive ankle: a pin) and the crutches.
+   kinematics turns the path into hip and knee targets. The stance leg, nearly straight,
+   carries the pelvis on by half the step along its arc over the stance ankle
+   (``pelvis_plan.py``). The body rests on the stance leg (a passive ankle: a pin) and the
+   crutches, whose push balances it (``crutch_pilot.py``).
 4. **transition**: both feet down, the exoskeleton brings the CoM over the new front ankle,
    inside the support of both feet, where the next crutch can be lifted safely.
 
@@ -23,17 +27,14 @@ give the lateral support and the CoM moves only in the sagittal plane.
 
 Only the intent is scripted. Every joint is a servo with a force limit, the ankles are passive,
 the crutch tips only push, and whether the HEHA keeps its balance, where the feet land and how
-much the crutches carry is the physics' answer. How the pilot handles the crutches is
-``crutch_pilot.py``; what the controller reads each tick is ``sensing.py``.
+much the crutches carry is the physics' answer. What the controller reads each tick is
+``sensing.py``.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import IntEnum
-from functools import lru_cache
 from typing import NamedTuple
 
 import mujoco
@@ -43,48 +44,61 @@ from exogait.models.crutch_pilot import (
     CRUTCH_LEAD_M,
     CRUTCH_MOVE_S,
     CrutchState,
+    arm_push_n,
+    intended_push_n,
+    knee_lever_m,
+    knee_relief_n,
     moving_crutch_targets,
-    planted_crutch_targets,
+    planted_crutch_pose,
+    push_lever,
+    reach_target_for_push,
     smooth,
 )
-from exogait.models.dmp import DMP, DMPTrajectory
-from exogait.models.gait import SwingGoal, demo_swing_trajectory
+from exogait.models.gait import SwingGoal
+from exogait.models.gait_phases import (  # (re-exported: the episode and tests name them here)
+    COM_SHIFT_S,
+    CONTROL_PERIOD_STEPS,
+    LANDING_DEPTH_M,
+    LEAN_M,
+    LEAN_TOLERANCE_M,
+    MAX_FEEDFORWARD_RATE,
+    SUPPORT_S,
+    SWING_ADVANCE,
+    SWING_S,
+    SWING_TRIGGER_WAIT_S,
+    TRANSITION_S,
+    Phase,
+    StepPlan,
+    swing_dmp,
+)
 from exogait.models.heha import HEHA
+from exogait.models.heha_actuators import KNEE_KP, KNEE_KV
 from exogait.models.heha_geometry import SIDES
 from exogait.models.ik import leg_ik
+from exogait.models.pelvis_plan import (
+    HEEL_RISE_MAX_RAD,
+    HEEL_RISE_RATE_RAD_S,
+    MAX_LEG_EXTENSION,
+    STANCE_REACH,
+    LegReach,
+    circle_height,
+    double_support_height,
+    double_support_target,
+    rear_ankle_target,
+)
 from exogait.models.sensing import Sensors
 
-CONTROL_PERIOD_STEPS = 5
-"""Physics steps per control tick: 5 x 2 ms, a 100 Hz controller as exoskeletons run."""
-MAX_FEEDFORWARD_RATE = 2.0
-"""Clamp on the fed-forward target rate (rad/s or m/s): a target that jumps is not a motion."""
-
-# Phase durations, seconds. A slow crutch gait: about 3 s a step.
-SUPPORT_S = 0.2
-COM_SHIFT_S = 0.5
-SWING_TRIGGER_WAIT_S = 0.5
-"""Longest wait for the lean after the CoM shift; then the swing starts regardless."""
-SWING_S = 1.0
-TRANSITION_S = 0.8
-
-SWING_CLEARANCE_M = 0.065
-"""Peak lift of the demonstration swing the DMP is fitted to."""
-SWING_PEAK_FRACTION = 0.45
-SWING_ADVANCE = 0.5
-"""Fraction of the step (g, h) by which the stance leg carries the pelvis on during the swing."""
-LANDING_DEPTH_M = 0.01
-"""The DMP goal sits this far below the surface, so the foot lands with some load."""
-
-LEAN_M = 0.08
-"""The CoM is moved this far ahead of the stance ankle before the swing. With the crutch
-tips about 0.35 m to each side, the single-support triangle (stance foot and both tips)
-only contains the CoM when it is several centimetres ahead of the stance ankle."""
-LEAN_TOLERANCE_M = 0.01
-STANCE_KNEE_FLEX = 0.97
-"""Pelvis height over the ankle as a fraction of leg length, the knees slightly bent."""
-MAX_LEG_EXTENSION = 0.985
-PELVIS_REACH = 0.98
-"""The pelvis stays within this fraction of leg length of every planted ankle."""
+VAULT_RISE = 0.4
+"""Fraction of the swing over which a stance leg that starts it bent straightens onto its arc."""
+PELVIS_GAIN = 2.0
+"""Outer-loop gain of the exoskeleton on the pelvis's forward place in double support
+(dimensionless). There the pelvis is the apex of a slender triangle on the two ankles
+(g ~ 0.09 m apart, legs ~0.85 m): its forward place moves about L/g = 10 times any difference
+of the two legs' lengths, so the millimetres of knee sag under load shift it by centimetres;
+commanding the plan plus twice its error triples the servos' hold on it. (Gain 1 was not
+enough to walk 18 deg, 4 was no better than 2: found by trial.)"""
+COM_RATE_FILTER_S = 0.03
+"""Time constant of the low-pass on the CoM's sensed forward rate, s."""
 
 
 class _JointNames(NamedTuple):
@@ -96,39 +110,6 @@ class _JointNames(NamedTuple):
 
 _NAMES = {side: _JointNames(*(f"{j}_{side}" for j in _JointNames._fields)) for side in SIDES}
 """Actuator names per side, made once: the controller looks them up every tick."""
-
-
-class Phase(IntEnum):
-    """The four phases of a step (Fig. 1)."""
-
-    SUPPORT = 0
-    TRANSFER = 1
-    SWING = 2
-    TRANSITION = 3
-
-
-@lru_cache(maxsize=1)
-def swing_dmp() -> DMP:
-    """The DMP of the swing ankle, fitted once to the demonstration swing (x, z)."""
-    t, xz = demo_swing_trajectory(clearance_m=SWING_CLEARANCE_M, peak_fraction=SWING_PEAK_FRACTION)
-    return DMP.from_demonstration(t, xz)
-
-
-@dataclass
-class StepPlan:
-    """What the controller decided for the current step."""
-
-    index: int
-    swing: str
-    stance: str
-    goal: SwingGoal
-    z_com_m: float = float("nan")
-    swing_path: DMPTrajectory | None = None
-    goal_xz: tuple[float, float] = (0.0, 0.0)
-    pelvis_start: tuple[float, float] = (0.0, 0.0)
-    pelvis_end: tuple[float, float] = (0.0, 0.0)
-    lean_m: float = float("nan")
-    """How far (m) the CoM was ahead of the stance ankle when the swing started."""
 
 
 @dataclass
@@ -153,7 +134,7 @@ class GaitController:
     def __post_init__(self) -> None:
         self.crutches = {side: CrutchState() for side in SIDES}
         self._dmp = swing_dmp()
-        self._geo = self.heha.geometry
+        geo = self._geo = self.heha.geometry
         self._act = self.heha.actuator
         self._qadr = self.heha.qpos_adr
         self._target: dict[str, float] = {}
@@ -162,6 +143,21 @@ class GaitController:
         """Targets of this tick that follow the plan alone (no measured feedback): only these
         get velocity feedforward, which would cancel the damping of a measured quantity."""
         self._dt = CONTROL_PERIOD_STEPS * self.heha.model.opt.timestep
+        self._reach = LegReach(
+            geo.leg_length, 0.75 * geo.foot_length, geo.ankle_height, self.heha.slope_rad
+        )
+        patient = self.heha.patient
+        self._mass_kg = self.heha.total_mass_kg
+        self._max_push_n = patient.arm_push_fraction * patient.mass_kg * 9.81
+        self._knee_limit_nm = self.heha.exoskeleton.knee_torque_nm
+        self._intended_n = 0.0
+        self._intended_tick = -1
+        self._tick = 0
+        self._com_rate = 0.0
+        self._last_com_x: float | None = None
+        self._rise_now = 0.0
+        self._relief_n = 0.0
+        self._relief_share_n = 0.0
         model = self.heha.model
         # A MuJoCo position servo damps the joint's velocity, not its error: feeding the
         # target's rate forward (ctrl = target + kv/kp * rate) makes it a true PD on the
@@ -192,6 +188,36 @@ class GaitController:
             self.crutches[side].planted = True
             self.crutches[side].tip = s.tip[side]
 
+    # -- what the controller senses each tick -------------------------------------------------
+
+    def _sense(self, data: mujoco.MjData, s: Sensors, dt: float) -> None:
+        """The CoM's forward rate, the heel rise allowed now and the knees' relief."""
+        plan = self.plan
+        if self._last_com_x is not None:
+            rate = (s.com[0] - self._last_com_x) / dt
+            self._com_rate += (rate - self._com_rate) * min(1.0, dt / COM_RATE_FILTER_S)
+        self._last_com_x = s.com[0]
+        # The rear heel may rise only once the CoM is past the front ankle: behind it, the
+        # rear foot is what holds the body up (pelvis_plan.py).
+        allowed = plan.heel_rise_rad if s.com[0] >= plan.front[0] else 0.0
+        step = HEEL_RISE_RATE_RAD_S * dt
+        self._rise_now = min(max(allowed, self._rise_now - step), self._rise_now + step)
+        flat = self.phase != Phase.SWING and self._rise_now == 0.0
+        self._relief_n = self._knees_relief_n(data) if flat else 0.0
+
+    def _knees_relief_n(self, data: mujoco.MjData) -> float:
+        """R (crutch_pilot.py): the load the knees cannot carry, from each knee servo's
+        unclipped torque demand."""
+        geo, qadr, dadr = self._geo, self._qadr, self.heha.dof_adr
+        relief = 0.0
+        for side in SIDES:
+            name = _NAMES[side].knee
+            q = float(data.qpos[qadr[name]])
+            demand = KNEE_KP * (data.ctrl[self._act[name]] - q) - KNEE_KV * data.qvel[dadr[name]]
+            lever = knee_lever_m(geo.thigh, geo.shank, q)
+            relief += knee_relief_n(float(demand), self._knee_limit_nm, lever)
+        return relief
+
     # -- targets -----------------------------------------------------------------------------
 
     def _leg_targets(
@@ -203,33 +229,51 @@ class GaitController:
         self._target[names.hip] = angles.hip
         self._target[names.knee] = angles.knee
 
-    def _pelvis_height(self, x: float, ankles: list[tuple[float, float]], ref_z: float) -> float:
-        """Standing height over ``ref_z``, lowered where a planted ankle would be out of reach."""
-        z = ref_z + STANCE_KNEE_FLEX * self._geo.leg_length
-        limit = PELVIS_REACH * self._geo.leg_length
-        for ax, az in ankles:
-            dx = x - ax
-            if abs(dx) < limit:
-                z = min(z, az + math.sqrt(limit * limit - dx * dx))
-        return z
-
     def _double_support(self, s: Sensors, pelvis: tuple[float, float]) -> None:
-        """Both legs place the pelvis at ``pelvis`` over the feet where they are, trunk upright."""
+        """Both legs place the pelvis at ``pelvis`` over the planted feet, trunk upright, with
+        the outer loop on its forward place (``PELVIS_GAIN``); the rear heel rises where the
+        plan allows it and the pelvis demands it."""
+        plan = self.plan
+        command = (pelvis[0] + PELVIS_GAIN * (pelvis[0] - s.pelvis[0]), pelvis[1])
         for side in SIDES:
-            self._leg_targets(side, pelvis, s.ankle[side], 0.0)
+            ankle = self.anchor[side]
+            if side == plan.rear_side and self._rise_now > 0.0:
+                ankle = rear_ankle_target(self._reach, pelvis, ankle, self._rise_now)
+            self._leg_targets(side, command, ankle, 0.0)
             self._planned.update(_NAMES[side][:2])
 
+    def _pivot(self) -> tuple[float, float]:
+        """The ankle the body turns about: the stance ankle in swing, else the front one."""
+        if self.phase == Phase.SWING:
+            return self.anchor[self.plan.stance]
+        return max(self.anchor.values())
+
+    def _intended_push(self, s: Sensors, pelvis: tuple[float, float]) -> float:
+        """The arms' intended push for this tick (crutch_pilot.py), computed once a tick."""
+        if self._intended_tick != self._tick:
+            pivot = self._pivot()
+            planted = [sd for sd in SIDES if self.crutches[sd].planted]
+            levers = sum(push_lever(s.tip[sd], s.shoulder[sd], pivot) for sd in planted)
+            com = (s.com[0] - s.pelvis[0] + pelvis[0], s.com[1] - s.pelvis[1] + pelvis[1])
+            error = s.pelvis[0] - pelvis[0]
+            self._intended_n = intended_push_n(
+                self._mass_kg, com, pivot, error, self._com_rate, levers
+            )
+            self._relief_share_n = self._relief_n / max(len(planted), 1)
+            self._intended_tick = self._tick
+        return self._intended_n
+
     def _crutch_planted(self, s: Sensors, side: str, pelvis: tuple[float, float]) -> None:
-        """Targets of a planted crutch towards the planned pelvis (``crutch_pilot.py``)."""
-        shoulder, reach, reach_planned = planted_crutch_targets(
-            self._geo, self.crutches[side], s.reach[side], pelvis
-        )
+        """Targets of a planted crutch towards the planned ``pelvis``: the shoulder points it
+        from the planned shoulder at its tip, the arm pushes by the arm law."""
         names = _NAMES[side]
+        shoulder, length = planted_crutch_pose(self._geo, self.crutches[side], pelvis)
         self._target[names.shoulder] = shoulder
         self._planned.add(names.shoulder)
-        if reach_planned:
-            self._planned.add(names.reach)
-        self._target[names.reach] = reach
+        stretch = length - self._geo.crutch_rest_length - s.reach[side]
+        intended = self._intended_push(s, pelvis)
+        push = arm_push_n(intended, self._relief_share_n, stretch, self._max_push_n)
+        self._target[names.reach] = reach_target_for_push(s.reach[side], push)
 
     def _crutch_move(self, s: Sensors, side: str, t: float) -> None:
         """Targets of the crutch the pilot is moving, ``t`` s into the move."""
@@ -250,11 +294,14 @@ class GaitController:
         self.plan = StepPlan(index=index, swing=swing, stance=stance, goal=goal, z_com_m=z_com)
         self.phase, self.phase_time = Phase.SUPPORT, 0.0
         self.plan.pelvis_start = self.plan.pelvis_end = s.pelvis
+        self.plan.front = max(self.anchor.values())
         return self.plan
 
     def _begin_transfer(self, s: Sensors) -> None:
         """Aim the stance-side crutch ahead of the planned landing (eq. 1 at the current CoM)."""
         plan = self.plan
+        for side in SIDES:  # both feet as they are: a foot that slid is held where it is
+            self.anchor[side] = s.ankle[side]
         st = self.anchor[plan.stance]
         jitter = self.rng.normal(0.0, self.crutch_jitter_m) if self.crutch_jitter_m else 0.0
         x = st[0] + max(plan.goal.g_m, 0.0) + CRUTCH_LEAD_M + jitter
@@ -265,14 +312,34 @@ class GaitController:
         c.hold_reach = s.reach[plan.stance]
         c.target_tip = (x, self.heha.ground_height(x) + 0.005)
 
-    def _begin_shift(self, s: Sensors, com_target_x: float, ref_z: float) -> None:
-        """Plan a pelvis move that brings the CoM to ``com_target_x`` (m), at standing height."""
+    def _begin_shift(
+        self,
+        s: Sensors,
+        com_target_x: float,
+        front: tuple[float, float],
+        rear: tuple[float, float],
+        rear_side: str,
+        heel_rise_rad: float,
+    ) -> None:
+        """Plan a double-support pelvis move that brings the CoM to ``com_target_x`` (m)."""
         plan = self.plan
-        offset = s.com[0] - s.pelvis[0]
-        x_end = com_target_x - offset
-        ankles = [self.anchor[side] for side in SIDES]
+        plan.front, plan.rear = front, rear
+        plan.rear_side, plan.heel_rise_rad = rear_side, heel_rise_rad
+        x_end = com_target_x - (s.com[0] - s.pelvis[0])
         plan.pelvis_start = s.pelvis
-        plan.pelvis_end = (x_end, self._pelvis_height(x_end, ankles, ref_z))
+        plan.pelvis_end = (
+            x_end,
+            double_support_target(self._reach, x_end, front, rear, heel_rise_rad),
+        )
+
+    def _double_support_path(self, w: float) -> tuple[float, float]:
+        """The planned pelvis at fraction ``w`` of a double-support move, within both legs'
+        reach at every point."""
+        plan = self.plan
+        p0, p1 = plan.pelvis_start, plan.pelvis_end
+        x = p0[0] + w * (p1[0] - p0[0])
+        z = p0[1] + w * (p1[1] - p0[1])
+        return x, double_support_height(self._reach, x, plan.front, plan.rear, z, self._rise_now)
 
     def _begin_swing(self, s: Sensors) -> None:
         """The goal of eq. (1)-(2) from Z_com now, and the DMP path of the swing ankle to it."""
@@ -286,10 +353,20 @@ class GaitController:
             x0=s.ankle[plan.swing], goal=plan.goal_xz, duration_s=SWING_S, dt=0.01
         )
 
+    def _swing_pelvis(self, t: float) -> tuple[float, float]:
+        """The stance leg carries the pelvis on along its arc over the stance ankle."""
+        plan = self.plan
+        p0 = plan.pelvis_end
+        x = p0[0] + smooth(t / SWING_S) * SWING_ADVANCE * max(plan.goal.g_m, 0.0)
+        arc = circle_height(x, self.anchor[plan.stance], STANCE_REACH * self._geo.leg_length)
+        return x, p0[1] + smooth(t / (VAULT_RISE * SWING_S)) * (arc - p0[1])
+
     def tick(self, data: mujoco.MjData, s: Sensors, dt: float) -> bool:
         """Set the actuator targets for one control tick; True once the step has finished."""
         plan = self.plan
         t = self.phase_time
+        self._tick += 1
+        self._sense(data, s, dt)
         if self.phase == Phase.SUPPORT:
             self._double_support(s, plan.pelvis_end)
             for side in SIDES:
@@ -313,42 +390,40 @@ class GaitController:
                         moved.planted, moved.tip = True, s.tip[plan.stance]
                     st = self.anchor[plan.stance]
                     # Never back: a CoM already past the lean point stays where it is.
-                    self._begin_shift(s, max(st[0] + LEAN_M, s.com[0]), st[1])
+                    self._begin_shift(
+                        s,
+                        max(st[0] + LEAN_M, s.com[0]),
+                        st,
+                        self.anchor[plan.swing],
+                        plan.swing,
+                        HEEL_RISE_MAX_RAD,
+                    )
             else:
-                w = smooth((t - CRUTCH_MOVE_S) / COM_SHIFT_S)
-                p0, p1 = plan.pelvis_start, plan.pelvis_end
-                pelvis = (p0[0] + w * (p1[0] - p0[0]), p0[1] + w * (p1[1] - p0[1]))
+                pelvis = self._double_support_path(smooth((t - CRUTCH_MOVE_S) / COM_SHIFT_S))
                 self._double_support(s, pelvis)
                 for side in SIDES:
                     self._crutch_planted(s, side, pelvis)
-                st_x = self.anchor[plan.stance][0]
-                leaned = s.com[0] >= st_x + LEAN_M - LEAN_TOLERANCE_M
+                leaned = s.com[0] >= self.anchor[plan.stance][0] + LEAN_M - LEAN_TOLERANCE_M
                 waited = t >= CRUTCH_MOVE_S + COM_SHIFT_S + SWING_TRIGGER_WAIT_S
                 if t >= CRUTCH_MOVE_S + COM_SHIFT_S and (leaned or waited):
                     self._begin_swing(s)
                     self.phase, t = Phase.SWING, 0.0
         elif self.phase == Phase.SWING:
             target = plan.swing_path.at(t)
-            w = smooth(t / SWING_S)
-            p0 = plan.pelvis_end
-            pelvis = (
-                p0[0] + w * SWING_ADVANCE * max(plan.goal.g_m, 0.0),
-                p0[1] + w * SWING_ADVANCE * max(plan.goal.h_m, 0.0),
-            )
-            self._leg_targets(plan.stance, pelvis, s.ankle[plan.stance], 0.0)
+            pelvis = self._swing_pelvis(t)
+            self._leg_targets(plan.stance, pelvis, self.anchor[plan.stance], 0.0)
             self._leg_targets(plan.swing, s.pelvis, (float(target[0]), float(target[1])), s.pitch)
             for side in SIDES:
                 self._crutch_planted(s, side, pelvis)
             if t >= SWING_S:
-                self.anchor[plan.swing] = s.ankle[plan.swing]
-                front_x = max(self.anchor["r"][0], self.anchor["l"][0])
-                top_z = max(self.anchor["r"][1], self.anchor["l"][1])
-                self._begin_shift(s, front_x, top_z)
+                for side in SIDES:  # both feet as they are now
+                    self.anchor[side] = s.ankle[side]
+                front, rear = self.anchor[plan.swing], self.anchor[plan.stance]
+                # Rear foot flat: the CoM comes back over the front ankle, between the feet.
+                self._begin_shift(s, front[0], front, rear, plan.stance, 0.0)
                 self.phase, t = Phase.TRANSITION, 0.0
         else:
-            w = smooth(t / TRANSITION_S)
-            p0, p1 = plan.pelvis_start, plan.pelvis_end
-            pelvis = (p0[0] + w * (p1[0] - p0[0]), p0[1] + w * (p1[1] - p0[1]))
+            pelvis = self._double_support_path(smooth(t / TRANSITION_S))
             self._double_support(s, pelvis)
             for side in SIDES:
                 self._crutch_planted(s, side, pelvis)

@@ -48,6 +48,7 @@ from exogait.models.heha_geometry import SIDES
 from exogait.models.ik import crutch_ik, leg_ik
 from exogait.models.limits import MAX_SLOPE_ERROR_DEG
 from exogait.models.patient import FRICTION_RANGE, Exoskeleton, Patient, Terrain
+from exogait.models.pelvis_plan import STANCE_REACH
 from exogait.models.sensing import read_sensors
 
 SETTLE_S = 0.6
@@ -138,7 +139,7 @@ def standing_pose(heha: HEHA, data: mujoco.MjData) -> tuple[float, float]:
     mujoco.mj_resetData(model, data)
     # Ankle height above a flat foot on the slope, plus 2 mm so nothing starts in contact.
     ankle_z = (geo.ankle_height + 0.002) / math.cos(slope)
-    pelvis = (0.02, ankle_z + 0.97 * geo.leg_length)
+    pelvis = (0.02, ankle_z + math.sqrt((STANCE_REACH * geo.leg_length) ** 2 - 0.02**2))
     data.qpos[0:3] = [pelvis[0], 0.0, pelvis[1]]
     data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
     for side in SIDES:

@@ -28,10 +28,10 @@ MAX_SLOPE_DEG: float = 20.0
 """The steepest slope the product accepts, in degrees."""
 
 DOCUMENTED_GAIT: tuple[float, float] = (1.53, 0.07)
-"""[k, t] (t in metres) of the README's documented good gait, and the default of every
-episode: the paper's k, with the t whose 10-step episodes walk for all five patients tried on
-0 and 12 degrees (README, "The documented good gait"). The paper's own optimum
-[1.53, 0.13] is a step too long for 12 degrees in our HEHA."""
+"""[k, t] (t in metres) of the documented good gait, and the default of every episode: the
+paper's k, with a t whose 10-step episodes walk on 0 and 12 degrees for the patients tried up
+to 90 kg in the default device (docs/simulation.md, "The documented good gait"). The paper's
+own optimum [1.53, 0.13] is a step too long for 12 degrees in our HEHA."""
 
 
 @dataclass(frozen=True)

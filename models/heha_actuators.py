@@ -1,10 +1,11 @@
 """The HEHA's actuators and sensors in the MjSpec: 4 + 4 position servos, the crutch tip
 touch sensors, the IMU and the whole-body CoM (Sect. 3.1).
 
-The exoskeleton's hips and knees are position servos that track the planned trajectory; the
-pilot holds a planted crutch firmly at the shoulder, and the arm's reach is a stiff spring
-whose push is capped by the patient's strength (``Patient.arm_push_fraction``). Every servo
-has a force limit.
+The exoskeleton's hips and knees are position servos that track the planned trajectory,
+force-limited by the device's motors (``Exoskeleton.hip_torque_nm``, ``knee_torque_nm``). The
+pilot's shoulder is a servo limited to a human shoulder's 60 N m, and the arm's reach a stiff
+servo the arm law drives as a force source (``crutch_pilot.py``), its push capped by the
+patient's strength (``Patient.arm_push_fraction``). Every servo has a force limit.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ from exogait.models.patient import Exoskeleton, Patient
 HIP_KP, HIP_KV = 1500.0, 80.0  # N m / rad, N m s / rad
 KNEE_KP, KNEE_KV = 1500.0, 80.0
 SHOULDER_KP, SHOULDER_KV = 6000.0, 250.0
-SHOULDER_TORQUE_NM = 150.0
+SHOULDER_TORQUE_NM = 60.0
+"""A human shoulder's strength in flexion/extension with the arm forward, N m: about 60 N m
+(the issue's human limit); the arm law's shoulder holds the trunk within it."""
 REACH_KP, REACH_KV = 30000.0, 1500.0  # N / m, N s / m: an extended arm on a crutch
 
 

@@ -245,13 +245,13 @@ class Learner:
         """True when the next batch only evaluates the last theta."""
         return len(self.history) >= self.spec.n_updates
 
-    def _rated(self, thetas: list[tuple[float, float]]) -> list[EpisodeSpec]:
-        """The episodes that rate each of ``thetas``: one, or M perturbed runs in the same M
-        worlds for each (``robust_runs``)."""
+    def rated_episodes(self, thetas: list[tuple[float, float]], update: int) -> list[EpisodeSpec]:
+        """The episodes that rate each of ``thetas`` in update ``update``: one, or M perturbed
+        runs in the same M worlds for each (``robust_runs``)."""
         spec = self.spec
         if spec.robust_runs == 1:
             return [spec.episode(k, t) for k, t in thetas]
-        seeds = run_seeds(spec.seed, len(self.history), spec.robust_runs)
+        seeds = run_seeds(spec.seed, update, spec.robust_runs)
         return [
             perturbed(spec.episode(k, t), spec.perturbation, seed)
             for k, t in thetas
@@ -269,7 +269,7 @@ class Learner:
         thetas = [self.theta]
         if not self.final_update:
             thetas += [(float(k), float(t)) for k, t in self._pi2.ask()]
-        return self._rated(thetas)
+        return self.rated_episodes(thetas, len(self.history))
 
     def tell(self, results: list[EpisodeResult]) -> UpdateRecord | None:
         """Take the batch's results (in ``next_batch`` order) and make the update; None for

@@ -96,8 +96,8 @@ class Exoskeleton:
     shank_kg: float = 2.5
     foot_kg: float = 1.0
     crutch_kg: float = 0.6
-    hip_torque_nm: float = 200.0
-    knee_torque_nm: float = 200.0
+    hip_torque_nm: float = 110.0
+    knee_torque_nm: float = 90.0
 
     def __post_init__(self) -> None:
         for name in ("pelvis_kg", "thigh_kg", "shank_kg", "foot_kg", "crutch_kg"):

@@ -113,13 +113,13 @@ def test_a_gait_that_falls_is_not_certified() -> None:
 
 @pytest.mark.slow
 def test_crutch_jitter_alone_is_the_single_jittered_episode_of_each_seed() -> None:
-    # A learned gait of docs/learning.md's table on 12 degrees: with 2 mm of jitter some of
-    # seeds 3-5 fall and some walk, so the count is not all or nothing.
-    base = EpisodeSpec(k=1.894, t=0.038, n_steps=6)
+    # A 0.16 m step on 12 degrees, just past the longest that walks there: with 2 mm of
+    # jitter some of seeds 3-5 fall and some walk, so the count is not all or nothing.
+    base = EpisodeSpec(k=1.53, t=0.14, n_steps=6)
     check = CertificationCheck(base, runs=3, perturbation=Perturbation.crutch_only(0.002),
                                first_seed=3)  # fmt: skip
     runs = walk_runs(check, walk)
-    singles = [run_episode(EpisodeSpec(k=1.894, t=0.038, n_steps=6, seed=s,
+    singles = [run_episode(EpisodeSpec(k=1.53, t=0.14, n_steps=6, seed=s,
                                        crutch_jitter_m=0.002, record=False))
                for s in (3, 4, 5)]  # fmt: skip
     assert [r.metrics() for r in runs.results] == [r.metrics() for r in singles]

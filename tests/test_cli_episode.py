@@ -128,9 +128,9 @@ def test_episode_options_that_change_something_are_taken() -> None:
 @pytest.mark.slow  # nine episodes of six steps
 def test_episode_runs_walk_the_gait_once_per_jitter_seed_and_count_the_whole_walks() -> None:
     """``--runs`` is the single episode of each seed, walked on two workers; the count is of
-    the runs that walked all N steps. (This learned gait, [1.894, 0.038] on 12 degrees, sits
-    at the edge of a fall: with 2 mm of jitter some of these seeds fall, some walk.)"""
-    gait = ("--k", "1.894", "--t", "0.038", "--steps", "6", "--crutch-jitter", "0.002")
+    the runs that walked all N steps. (This gait, [1.53, 0.14] on 12 degrees, a 0.16 m step,
+    sits at the edge of a fall: with 2 mm of jitter some of these seeds fall, some walk.)"""
+    gait = ("--k", "1.53", "--t", "0.14", "--steps", "6", "--crutch-jitter", "0.002")
     out = exogait("episode", *gait, "--runs", "3", "--seed", "3", "--workers", "2", "--json")
     assert out.exit_code == 0, out.stderr
     data = strict_json(out.stdout)

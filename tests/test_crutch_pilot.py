@@ -1,16 +1,29 @@
-"""The pilot's crutches: a planted crutch always pushes, a moved crutch lifts, swings, plants."""
+"""The pilot's crutches: the arm law by hand (a planted crutch always pushes, within the
+patient's strength), a moved crutch lifts, swings, plants."""
+
+import math
 
 import pytest
 
 from exogait.models.crutch_pilot import (
+    ARM_STIFFNESS_N_M,
+    BALANCE_OMEGA,
     CRUTCH_CONTACT_N,
     CRUTCH_LIFT_M,
     CRUTCH_MIN_PUSH_N,
     CRUTCH_MOVE_S,
     CRUTCH_PRELOAD_M,
+    GRAVITY_M_S2,
+    RELIEF_FROM,
     CrutchState,
+    arm_push_n,
+    intended_push_n,
+    knee_lever_m,
+    knee_relief_n,
     moving_crutch_targets,
-    planted_crutch_targets,
+    planted_crutch_pose,
+    push_lever,
+    reach_target_for_push,
     smooth,
 )
 from exogait.models.heha_actuators import REACH_KP
@@ -52,18 +65,50 @@ def test_smooth_is_minimum_jerk_and_clamped() -> None:
     assert smooth(0.25) == pytest.approx(0.103515625, abs=1e-15)  # 10 s^3 - 15 s^4 + 6 s^5
 
 
-def test_a_planted_crutch_follows_the_plan_and_never_pushes_less_than_the_least() -> None:
+def test_a_planted_crutch_points_from_the_planned_shoulder_at_its_tip() -> None:
     c = CrutchState(planted=True, tip=(0.45, 0.0))
     pelvis = (0.05, 0.9)
     pose = crutch_ik((pelvis[0], pelvis[1] + GEO.shoulder_z), c.tip, 0.0, GEO.crutch_splay)
-    planned = pose.length - GEO.crutch_rest_length + CRUTCH_PRELOAD_M
-    shoulder, reach, follows_plan = planted_crutch_targets(GEO, c, planned - 0.01, pelvis)
-    assert (shoulder, reach, follows_plan) == (pose.shoulder, planned, True)
-    # An arm already further out than the plan: the pilot keeps the least push on it.
-    measured = planned + 0.02
-    shoulder, reach, follows_plan = planted_crutch_targets(GEO, c, measured, pelvis)
-    assert shoulder == pose.shoulder and not follows_plan
-    assert reach == measured + CRUTCH_MIN_PUSH_N / REACH_KP
+    assert planted_crutch_pose(GEO, c, pelvis) == (pose.shoulder, pose.length)
+
+
+def test_the_push_lever_is_the_moment_of_a_unit_push_about_the_pivot() -> None:
+    # A vertical crutch 0.4 m ahead of the pivot: a unit push up turns the body back by 0.4 m.
+    assert push_lever((0.4, 0.0), (0.4, 1.4), (0.0, 0.0)) == pytest.approx(0.4, abs=1e-12)
+    # Inclined towards the shoulder, from a tip 0.1 m higher than the pivot (uphill): less.
+    lam = push_lever((0.4, 0.1), (0.0, 1.5), (0.0, 0.0))
+    ux, uz = -0.4 / math.hypot(0.4, 1.4), 1.4 / math.hypot(0.4, 1.4)
+    assert lam == pytest.approx(0.4 * uz - 0.1 * ux, abs=1e-12)
+
+
+def test_the_intended_push_holds_the_planned_lean_and_balances_the_error() -> None:
+    mass, com, pivot, lever = 97.0, (0.08, 0.85), (0.0, 0.0), 0.8
+    statics = intended_push_n(mass, com, pivot, 0.0, 0.0, lever)
+    assert statics == pytest.approx(mass * GRAVITY_M_S2 * 0.08 / lever, rel=1e-12)
+    ahead = intended_push_n(mass, com, pivot, 0.01, 0.02, lever)  # ahead of plan, moving on
+    balance = mass * 0.85 * (BALANCE_OMEGA**2 * 0.01 + 2 * BALANCE_OMEGA * 0.02) / lever
+    assert ahead == pytest.approx(statics + balance, rel=1e-12)
+
+
+def test_the_knees_relief_is_their_demand_beyond_the_threshold_over_their_lever() -> None:
+    thigh, shank = GEO.thigh, GEO.shank
+    straight, bent = knee_lever_m(thigh, shank, 0.0), knee_lever_m(thigh, shank, 0.6)
+    r = math.sqrt(thigh**2 + shank**2 + 2 * thigh * shank * math.cos(0.6))
+    assert bent == pytest.approx(thigh * shank * math.sin(0.6) / r, rel=1e-12)
+    assert straight == 0.02  # a straight knee carries its load on the bones: the floor
+    assert knee_relief_n(RELIEF_FROM * 90.0 - 1.0, 90.0, bent) == 0.0  # within its share
+    assert knee_relief_n(-100.0, 90.0, bent) == pytest.approx((100.0 - 72.0) / bent)
+
+
+def test_an_arm_always_pushes_within_the_patients_strength() -> None:
+    most = 0.6 * 75.0 * GRAVITY_M_S2
+    assert arm_push_n(-50.0, 0.0, 0.0, most) == CRUTCH_MIN_PUSH_N  # never less: tips stay down
+    assert arm_push_n(100.0, 20.0, 0.01, most) == pytest.approx(
+        100.0 + 20.0 + ARM_STIFFNESS_N_M * 0.01
+    )
+    assert arm_push_n(900.0, 0.0, 0.0, most) == most  # never more than the arm can
+    push = arm_push_n(150.0, 0.0, 0.0, most)
+    assert reach_target_for_push(0.02, push) == pytest.approx(0.02 + push / REACH_KP)
 
 
 def test_a_moved_crutch_lifts_swings_forward_and_lowers() -> None:

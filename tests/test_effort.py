@@ -21,13 +21,13 @@ def walked(hip_nm: float = 200.0, knee_nm: float = 200.0) -> EpisodeResult:
 
 
 def test_a_limited_motor_saturates_at_its_limit_and_never_beyond() -> None:
-    """The documented gait asks about 190 N m of the knee on 12 degrees; a 60 N m knee gives
-    60 and no more, because the servo's force range clips it (not a check afterwards)."""
+    """The documented gait asks about 90 N m of a 200 N m knee on 12 degrees; a 40 N m knee
+    gives 40 and no more, because the servo's force range clips it (not a check afterwards)."""
     free = walked()
-    assert free.effort.peak_torque_nm["knee"] > 150.0  # the demand exceeds the limit below
-    limited = walked(knee_nm=60.0)
+    assert free.effort.peak_torque_nm["knee"] > 60.0  # the demand exceeds the limit below
+    limited = walked(knee_nm=40.0)
     peak = limited.effort.peak_torque_nm["knee"]
-    assert 0.99 * 60.0 <= peak <= 60.0 * (1 + REL), peak
+    assert 0.99 * 40.0 <= peak <= 40.0 * (1 + REL), peak
     assert free.effort.peak_torque_nm["hip"] <= 200.0 * (1 + REL)
 
 

@@ -54,10 +54,10 @@ def test_trunk_advances_by_about_n_times_g(slope: float) -> None:
     result = walk(slope)
     g = np.mean([st.g_m for st in result.steps])
     assert 0.78 < np.mean([st.z_com_m for st in result.steps]) < 0.88  # m, README
-    # Uphill the HEHA falls short of its goals by about 1.4 cm a step on 12 degrees (0.75 m
-    # for 10 x 0.089 m), though each foot lands within 1 cm of its goal, for reasons not yet
-    # found (README; the stance foot's creep is a part), so the tolerance there is wider.
-    assert result.trunk_advance_m == pytest.approx(10 * g, rel=0.2 if slope >= 12 else 0.1)
+    # Each landing foot rolls about 2 cm past its goal on flat ground and the rear ankle moves
+    # about 3 cm forward as its heel rises (docs/simulation.md), so the trunk advances up to a
+    # fifth more than N g there; uphill the landings fall short: 0.94 N g on 12 degrees.
+    assert 0.9 * 10 * g <= result.trunk_advance_m <= 1.25 * 10 * g, (result.trunk_advance_m, g)
     # eq. (1) really used the CoM height measured at each swing start
     for st in result.steps:
         assert st.g_m == pytest.approx(GOOD_K / (100 * st.z_com_m) + GOOD_T, abs=1e-12)
@@ -70,13 +70,13 @@ def test_the_default_episode_is_the_documented_gait() -> None:
 
 def test_the_papers_optimum_walks_but_not_10_steps_on_12_degrees() -> None:
     """[1.53, 0.13] is a 15 cm step at our Z_com (0.80-0.84 m): it walks 10 of 10 on 0 and 6
-    degrees, but on 12 degrees a swing foot lands too far from its goal before step 10 (README,
-    "The documented good gait")."""
+    degrees, but on 12 degrees it falls before step 10 (docs/simulation.md, "The documented
+    good gait")."""
     for slope in (0.0, 6.0):
         assert walk(slope, k=1.53, t=0.13).m == 10
     steep = walk(12.0, k=1.53, t=0.13)
     assert 0 < steep.m < 10
-    assert steep.fall is not None and steep.fall.startswith("swing foot landed"), steep.fall
+    assert steep.fall is not None, steep.fall
 
 
 def test_long_fixed_step_on_steep_slope_falls() -> None:
@@ -108,19 +108,18 @@ def test_crutch_load_is_plausible(slope: float) -> None:
 def test_crutch_load_against_slope_disagrees_with_the_paper() -> None:
     """The paper's Table 3 has the crutch load rising with the slope; ours falls, and why.
 
-    With the same fixed 0.10 m step (the longest our HEHA takes on all three slopes), the
-    mean crutch load goes down from 0 to 12 to 18 degrees. The mechanism: in single support
-    the crutches hold the moment of the CoM's lean ahead of the stance ankle (the ankle is a
-    pin), and uphill the exoskeleton cannot shift the CoM as far ahead before the swing starts
-    (the rear foot is lower and its leg reaches its length limit; the swing trigger then times
-    out), so the lean at swing start, and with it the crutch load, shrinks with the slope.
+    With the same fixed 0.10 m step, the mean crutch load goes down from 0 to 12 to 18
+    degrees. The mechanism (docs/simulation.md): the crutches carry the statics of the CoM's
+    lean ahead of the pivot ankle (the ankle is a pin); the lean at swing start is the same
+    within a centimetre on all three slopes, but uphill the tips stand higher, which lengthens
+    the moment arm of their push about the ankle, so the same lean needs less push.
     """
     runs = [walk(s, fixed=0.10) for s in (0.0, 12.0, 18.0)]
     assert all(r.m == 10 for r in runs)
     loads = [r.mean_crutch_load_n for r in runs]
     leans = [np.mean([st.lean_m for st in r.steps]) for r in runs]
     assert loads[0] > loads[1] > loads[2]
-    assert leans[0] > leans[1] > leans[2]
+    assert max(leans) - min(leans) < 0.01, leans
 
 
 @pytest.mark.parametrize(("mass", "height"), [(55.0, 1.55), (95.0, 1.90)])

@@ -16,14 +16,14 @@ def walk(specs: list[EpisodeSpec]) -> list[EpisodeResult]:
 
 @pytest.mark.slow
 def test_the_line_says_how_many_stopped_short() -> None:
-    # A learned gait of docs/learning.md's table: some of seeds 3-5 fall under 2 mm of crutch
-    # jitter (test_certification.py).
+    # A 0.16 m step on 12 degrees: some of seeds 3-5 fall under 2 mm of crutch jitter
+    # (test_certification.py).
     jitter = Perturbation.crutch_only(0.002)
-    fragile = certify(CertificationCheck(EpisodeSpec(k=1.894, t=0.038, n_steps=6), runs=3,
+    fragile = certify(CertificationCheck(EpisodeSpec(k=1.53, t=0.14, n_steps=6), runs=3,
                                          perturbation=jitter, first_seed=3), walk)  # fmt: skip
     assert 0 < fragile.walked < 3
     assert certification_caption(fragile) == (
-        f"[k, t] = [1.894, 0.038] on 12 deg: {fragile.summary()} (crutch jitter 0.002 m SD; "
+        f"[k, t] = [1.53, 0.14] on 12 deg: {fragile.summary()} (crutch jitter 0.002 m SD; "
         f"seeds 3-5); **{3 - fragile.walked} stopped short**"
     )
 

@@ -28,7 +28,9 @@ def test_the_step_table_ends_with_what_the_gait_asks_against_the_devices_limits(
     result = run_episode(SHORT)
     peak = result.effort.peak_torque_nm
     assert step_table(result).endswith(effort_line(result))
-    assert f"knee {peak['knee']:.0f} of 200 N·m" in effort_line(result)
+    device = result.spec.exoskeleton  # the default: 110 / 90 N m
+    assert f"knee {peak['knee']:.0f} of {device.knee_torque_nm:g} N·m" in effort_line(result)
+    assert f"hip {peak['hip']:.0f} of {device.hip_torque_nm:g} N·m" in effort_line(result)
     assert f"Speed {result.speed_m_s:.3f} m/s" in effort_line(result)
 
 

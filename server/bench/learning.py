@@ -19,7 +19,7 @@ from exogait.models.episode import (
     standing_pose,
 )
 from exogait.models.heha import HEHA
-from exogait.models.learning import LearnSpec
+from exogait.models.learning import Learner, LearnSpec
 from exogait.sessions.runner import EpisodePool, LearningJob
 
 
@@ -94,6 +94,18 @@ def bench_episode(spec: EpisodeSpec, repeats: int) -> Iterator[str]:
     yield f"(timestep {dt * 1000:g} ms, controller every {CONTROL_PERIOD_STEPS})"
 
 
+def job_episodes(learner: Learner) -> list[EpisodeSpec]:
+    """Every episode a finished job walked, in order: its updates' batches (each candidate's
+    perturbed runs) and its certifications."""
+    episodes: list[EpisodeSpec] = []
+    for u in learner.history:
+        thetas = [(e.k, e.t) for e in (u.evaluation, *u.rollouts)]
+        episodes += learner.rated_episodes(thetas, u.index)
+    for c in learner.certifications:
+        episodes += learner.certification_check(learner.history[c["update"]]).specs()
+    return episodes
+
+
 def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
     """Wall time of a whole learning job, and its parallel efficiency.
 
@@ -106,13 +118,12 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
         start = time.perf_counter()
         learner = job.run()
         wall = time.perf_counter() - start
-        episodes = sum(1 + len(u.rollouts) for u in learner.history)
-        # Serial baseline: re-walk every episode of the job in this process. A sample is
-        # biased either way (measured: the evaluations alone overstate the mean, every
-        # fourth batch understates it by 11%: early batches fall sooner than late ones).
-        sample = [
-            spec.episode(e.k, e.t) for u in learner.history for e in (u.evaluation, *u.rollouts)
-        ]
+        # Serial baseline: re-walk every episode of the job in this process (its perturbed
+        # runs and certifications too). A sample is biased either way (measured: the
+        # evaluations alone overstate the mean, every fourth batch understates it by 11%:
+        # early batches fall sooner than late ones).
+        sample = job_episodes(learner)
+        episodes = len(sample)
         start = time.perf_counter()
         walked = [_walk_recording_controls(episode) for episode in sample]
         one = (time.perf_counter() - start) / len(sample)
@@ -124,9 +135,15 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
         raw_rate = raw_step_rate(heha, [controls for _, controls in walked])
     ideal = one * episodes / workers
     floor = sim / heha.model.opt.timestep / raw_rate / workers
+    robust = (
+        f" x {spec.robust_runs} perturbed runs, {len(learner.certifications)} certification(s) "
+        f"of {spec.certify_runs} runs"
+        if spec.robust_runs > 1 or spec.certify_runs
+        else ""
+    )
     yield (
         f"job: {len(learner.history) - 1} updates x ({spec.n_rollouts} + 1) episodes of "
-        f"{spec.n_steps} steps on {spec.slope_deg:g} deg ({episodes} episodes), "
+        f"{spec.n_steps} steps{robust} on {spec.slope_deg:g} deg ({episodes} episodes), "
         f"stopped: {learner.stop_reason}"
     )
     yield f"wall time: {wall:.1f} s on {workers} workers (goal <= 10 s)"

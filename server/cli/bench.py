@@ -12,7 +12,7 @@ from typing import Annotated
 
 import typer
 
-from exogait.models.limits import MAX_EPISODE_STEPS
+from exogait.models.limits import CERTIFY_RUNS, MAX_EPISODE_STEPS, ROBUST_RUNS
 from exogait.server.cli.common import (
     KT_LIMITS,
     SlopeOption,
@@ -62,10 +62,20 @@ def bench_learn(
     t0: Annotated[
         float, typer.Option("--t0", help=f"Starting t, metres, in {KT_LIMITS[1]}.")
     ] = 0.1,
+    robust: Annotated[
+        bool,
+        typer.Option(
+            "--robust",
+            help=f"The robust job a request gets: {ROBUST_RUNS} perturbed runs per candidate "
+            f"and a certification of {CERTIFY_RUNS} runs.",
+        ),
+    ] = False,
 ) -> None:
-    """Wall time and parallel efficiency of the paper's learning job.
+    """Wall time and parallel efficiency of the paper's learning job, against its physics floor.
 
-    20 updates x (5 + 1) episodes of N = 6 steps.
+    20 updates x (5 + 1) episodes of N = 6 steps; with --robust each candidate is rated by
+    perturbed runs and the result certified, as a job requested over REST, the CLI or the live
+    view is.
     """
     from exogait.models.learning import LearnSpec
     from exogait.server.bench.learning import bench_learn as run_bench
@@ -74,7 +84,8 @@ def bench_learn(
     check_workers(workers)
     n = default_workers() if workers is None else workers
     try:
-        spec = LearnSpec(k0=k0, t0=t0)
+        extra = {"robust_runs": ROBUST_RUNS, "certify_runs": CERTIFY_RUNS} if robust else {}
+        spec = LearnSpec(k0=k0, t0=t0, **extra)  # type: ignore[arg-type]
     except ValueError as exc:
         fail_on(exc)
     for line in run_bench(spec, n):

@@ -242,8 +242,11 @@ def learn(
             risk=risk,
             certify_runs=certify_runs,
             # (given only where some episode is perturbed: else the request refuses it)
-            **({"perturbation": PerturbationParams(**asked.as_dict())}
-               if robust_runs > 1 or certify_runs > 0 else {}),  # fmt: skip
+            **(
+                {"perturbation": PerturbationParams(**asked.as_dict())}
+                if robust_runs > 1 or certify_runs > 0
+                else {}
+            ),  # fmt: skip
             **limits,
         )
         spec = learn_spec(params, patient)
