@@ -6,17 +6,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from exogait.models.controller import (
+from exogait.models.controller import GaitController
+from exogait.models.episode import heha_for, standing_pose
+from exogait.models.gait import SwingGoal
+from exogait.models.gait_phases import (
     CONTROL_PERIOD_STEPS,
     SUPPORT_S,
     SWING_CLEARANCE_M,
     SWING_S,
-    GaitController,
     Phase,
     swing_dmp,
 )
-from exogait.models.episode import heha_for, standing_pose
-from exogait.models.gait import SwingGoal
 from exogait.models.patient import Patient
 from exogait.models.sensing import read_sensors
 

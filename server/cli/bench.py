@@ -71,11 +71,11 @@ def bench_learn(
         ),
     ] = False,
 ) -> None:
-    """Wall time and parallel efficiency of the paper's learning job, against its physics floor.
+    """Wall time of the paper's learning job against its physics floor.
 
-    20 updates x (5 + 1) episodes of N = 6 steps; with --robust each candidate is rated by
-    perturbed runs and the result certified, as a job requested over REST, the CLI or the live
-    view is.
+    Its parallel efficiency too. 20 updates x (5 + 1) episodes of N = 6 steps; with --robust
+    each candidate is rated by perturbed runs and the result certified, as a job requested
+    over REST, the CLI or the live view is.
     """
     from exogait.models.learning import LearnSpec
     from exogait.server.bench.learning import bench_learn as run_bench
