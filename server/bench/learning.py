@@ -131,7 +131,7 @@ def bench_learn(spec: LearnSpec, workers: int) -> Iterator[str]:
         # Physics alone: the job's simulated seconds at raw mj_step's rate (replaying every
         # episode's controls: the machine's speed drifts within minutes), shared among the
         # workers. A lower bound: it leaves out the controller and the waits at each update.
-        heha = heha_of(spec)
+        heha = heha_of(spec.episode(spec.k0, spec.t0))
         raw_rate = raw_step_rate(heha, [controls for _, controls in walked])
     ideal = one * episodes / workers
     floor = sim / heha.model.opt.timestep / raw_rate / workers
