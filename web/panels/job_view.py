@@ -52,17 +52,24 @@ def start_line(job_id: int, done: int) -> str:
     return f"job {job_id}: running, waiting for its first update"
 
 
+def walked_words(c: dict[str, Any]) -> str:
+    """A certification's count, in words: "95 of 100 perturbed runs walked 10 of 10 (95 %
+    interval 89-98 %)"."""
+    low, high = c["interval"]
+    n = c["n_steps"]
+    return (
+        f"{c['walked']} of {c['runs']} perturbed runs walked {n} of {n} "
+        f"(95 % interval {100 * low:.0f}-{100 * high:.0f} %)"
+    )
+
+
 def certification_words(result: dict[str, Any]) -> str:
     """How a job's result was certified, in words ("" for a job that certifies nothing)."""
     c = result.get("certification")
     if c is None:
         return "; not certified" if "certification" in result else ""
-    low, high = c["interval"]
     verdict = "certified" if c["passed"] else "NOT certified (no candidate passed)"
-    return (
-        f"; {verdict}: {c['walked']} of {c['runs']} perturbed runs walked 10 of 10 "
-        f"(95 % interval {100 * low:.0f}-{100 * high:.0f} %)"
-    )
+    return f"; {verdict}: {walked_words(c)}"
 
 
 def end_line(job_id: int, event: dict[str, Any], best: dict[str, Any] | None) -> str:

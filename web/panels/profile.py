@@ -18,6 +18,7 @@ from exogait.sessions.tables import Patient as PatientRow
 from exogait.sessions.tables import Profile
 from exogait.web.background import TabWalk, failure_text
 from exogait.web.panels.controls import Shown
+from exogait.web.panels.job_view import walked_words
 from exogait.web.panels.tab import Tab
 
 log = logging.getLogger("exogait.web")
@@ -45,12 +46,8 @@ def certification_of(profile: Profile) -> str:
     c = (profile.gait or {}).get("certification")
     if not c:
         return "**not certified** (saved from settings, or by a job that certified none)"
-    low, high = c["interval"]
     verdict = "certified" if c["passed"] else "**failed its certification**"
-    return (
-        f"{verdict}: {c['walked']} of {c['runs']} perturbed runs walked 10 of 10 "
-        f"(95 % interval {100 * low:.0f}-{100 * high:.0f} %)"
-    )
+    return f"{verdict}: {walked_words(c)}"
 
 
 def profile_line(profile: Profile, what: str, notes: tuple[str, ...]) -> str:
